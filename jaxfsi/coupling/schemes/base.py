@@ -1,0 +1,56 @@
+"""Base class of the coupling schemes: each is a small type with its step sizes as fields
+(``dt_f``, differentiable leaves) and its step ratio ``m`` static."""
+
+from __future__ import annotations
+
+import abc
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+from ...solid.state import SolidState
+from ..system import CoupledModel, CoupledState, StepRecord, initial_multiplier, stage_cache
+
+
+class AbstractScheme(eqx.Module):
+    """A coupling scheme: ``prepare`` (once per run), ``init`` and ``step`` (one macro step)."""
+
+    name: eqx.AbstractClassVar[str]
+
+    @property
+    @abc.abstractmethod
+    def dt_f(self) -> Array | float:
+        """Fluid time step, s."""
+
+    @property
+    @abc.abstractmethod
+    def dt_s(self) -> Array | float:
+        """Solid time step, s."""
+
+    @property
+    @abc.abstractmethod
+    def m(self) -> int:
+        """Step ratio (1 for same-step schemes)."""
+
+    @property
+    def dt_macro(self):
+        """Duration of one step of :meth:`step`, s."""
+        return jnp.maximum(self.dt_f, self.dt_s)
+
+    def prepare(self, model: CoupledModel):
+        """Operators computed once per run (e.g. the solid's condensed interface operator)."""
+        return None
+
+    def init(self, model: CoupledModel, fluid, solid: SolidState, t0=0.0) -> CoupledState:
+        """Coupled state at ``t0``: ``a^0`` from ``Lambda^0`` (the fluid relation, wall at rest)."""
+        cache = stage_cache(model, fluid, solid.u)
+        lam0 = initial_multiplier(model, cache, solid)
+        f = model.interface.Lp(lam0, solid.u.shape[0])
+        solid = SolidState(u=solid.u, v=solid.v, a=model.solid.accel(solid.u, f))
+        dtype = solid.u.dtype
+        return CoupledState(fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache)
+
+    @abc.abstractmethod
+    def step(self, model: CoupledModel, aux, state: CoupledState) -> tuple[CoupledState, StepRecord]:
+        """Advance one (macro) step."""

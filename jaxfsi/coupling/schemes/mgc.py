@@ -1,0 +1,146 @@
+"""MGC coupling (Mahjoubi, Gravouil, Combescure 2011; seed §3.1), solid finer:
+``dt_f = m dt_s``, one interface pressure ``Lambda`` per macro step.
+
+Macro step ``[t^n, t^{n+1}]``:
+
+1. fluid predictor to ``Y^{n+1/2}`` with the wall velocity ``B v^n``;
+2. fluid relation at ``Y^{n+1/2}`` (wall at ``x^n + dt_f/2 v^n``): ``K V + Lambda = g``;
+3. the solid's ``m`` micro-steps under the constant load ``L_p Lambda`` (``a^n`` re-based on it)
+   are affine in ``Lambda``: ``u^{n+1} = u_free + H Lambda``;
+4. weak continuity over the macro step, ``V = B (u^{n+1} - u^n)/dt_f``, gives
+   ``(I + K B H / dt_f) Lambda = g - K B (u_free - u^n)/dt_f``;
+5. the solid state is ``free + G Lambda``; the fluid's corrector uses ``V``, so its facet
+   pressure is exactly ``Lambda``.
+
+The fluid's interface work ``dt_f S Lambda V`` and the solid's
+``(u^{n+1} - u^n) . L_p Lambda`` are then the same number for every ``m`` (docs/theory.md §4).
+For a linear solid, ``G`` (the micro-step scan's response to a unit ``Lambda``, ``H = G_u``) does
+not depend on the state: it is computed once in :meth:`MGC.prepare` by forward-mode
+differentiation of the scan, and a macro step costs ``m`` micro-steps, no more. With
+``reuse_response=False`` it is linearised at every macro step (nonlinear solids).
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from ...fluid import rates as fr
+from ...solid import newmark
+from ...solid.state import SolidState
+from ..interface import solve_multiplier
+from ..system import CoupledModel, CoupledState, StepRecord, energies, fluid_rates, stage_cache, wall_impulse, walls_work
+from .base import AbstractScheme
+
+
+def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int) -> SolidState:
+    """``m`` explicit Newmark micro-steps under the constant interface load ``L_p lam``, with
+    ``a`` re-based on that load first. A ``lax.scan``."""
+    solid = model.solid
+    f = model.interface.Lp(lam, s.u.shape[0])
+    s0 = SolidState(u=s.u, v=s.v, a=solid.accel(s.u, f))
+
+    def body(c, _):
+        return newmark.step(solid, c, dt_s, f), None
+
+    return jax.lax.scan(body, s0, None, length=m)[0]
+
+
+class MGCAux(eqx.Module):
+    G: SolidState | None  # response of (u, v, a) after m micro-steps to unit Lambda, leaves (n, d, K)
+
+
+class MGC(AbstractScheme):
+    """MGC with fluid step ``dt`` (s) and ``m`` solid micro-steps of ``dt/m`` per macro step."""
+
+    dt: Array | float
+    m_ratio: int = eqx.field(static=True, default=1)
+    reuse_response: bool = eqx.field(static=True, default=True)
+    name: ClassVar[str] = "mgc"
+
+    def __check_init__(self):
+        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
+            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
+
+    @property
+    def dt_f(self):
+        return self.dt
+
+    @property
+    def dt_s(self):
+        return self.dt / self.m_ratio
+
+    @property
+    def m(self) -> int:
+        return self.m_ratio
+
+    def _response(self, model: CoupledModel, s: SolidState):
+        def run(lam):
+            return micro_steps(model, s, lam, self.dt_s, self.m_ratio)
+
+        zero = jnp.zeros(model.n_interface, dtype=s.u.dtype)
+        free, lin = jax.linearize(run, zero)
+        G = jax.vmap(lin, in_axes=1, out_axes=-1)(jnp.eye(model.n_interface, dtype=s.u.dtype))
+        return free, G
+
+    def prepare(self, model: CoupledModel) -> MGCAux:
+        if not self.reuse_response:
+            return MGCAux(G=None)
+        X = model.solid.mesh.X
+        zero = SolidState(u=jnp.zeros_like(X), v=jnp.zeros_like(X), a=jnp.zeros_like(X))
+        _, G = self._response(model, zero)
+        return MGCAux(G=G)
+
+    def step(self, model: CoupledModel, aux: MGCAux, st: CoupledState):
+        dt, itf = self.dt, model.interface
+        n_nodes = st.solid.u.shape[0]
+        I, _, _ = model.slices()
+        r0, _, _ = fluid_rates(model, st.fluid, st.cache, itf.B(st.solid.v))
+        y_half = fr.advance(st.fluid, r0, 0.5 * dt)
+        c_half = stage_cache(model, y_half, st.solid.u + 0.5 * dt * st.solid.v)
+        zero = jnp.zeros(model.n_interface, dtype=st.solid.u.dtype)
+        if self.reuse_response:
+            free, G = micro_steps(model, st.solid, zero, self.dt_s, self.m_ratio), aux.G
+        else:
+            free, G = self._response(model, st.solid)
+        C = jax.vmap(itf.B, in_axes=-1, out_axes=1)(G.u) / dt
+        v_free = itf.B(free.u - st.solid.u) / dt
+        lam = solve_multiplier(c_half.relation.K[I], c_half.relation.g[I], v_free, C)
+        solid1 = jax.tree.map(lambda a, g: a + g @ lam, free, G)
+        V = itf.B(solid1.u - st.solid.u) / dt
+        r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V)
+        fluid1 = fr.advance(st.fluid, r1, dt)
+        c1 = stage_cache(model, fluid1, solid1.u)
+
+        # explicit Newmark's algorithmic term before/after re-basing a^n on Lambda
+        f = itf.Lp(lam, n_nodes)
+        mass = model.solid.mass()
+        a_rebased = model.solid.accel(st.solid.u, f)
+        rebase = -(self.dt_s**2) / 8.0 * (jnp.sum(mass * a_rebased**2) - jnp.sum(mass * st.solid.a**2))
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1)
+        fk, fi, sk, ss, sa = energies(model, fluid1, solid1, self.dt_s)
+        rec = StepRecord(
+            t=new.t,
+            p_interface=c1.relation.pressure(itf.B(solid1.v))[I],
+            v_interface=itf.B(solid1.v),
+            u_interface=itf.B(solid1.u),
+            lam=lam,
+            fluid_kinetic=fk,
+            fluid_internal=fi,
+            solid_kinetic=sk,
+            solid_strain=ss,
+            solid_algorithmic=sa,
+            solid_rebase=rebase,
+            work_fluid=dt * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+            work_solid=jnp.sum((solid1.u - st.solid.u) * f),
+            work_walls=walls_work(model, c_half.facets, p_h, v_fb_h, dt),
+            fluid_momentum=model.section * fr.momentum(fluid1),
+            wall_impulse=wall_impulse(model, c_half.facets, p_h, dt),
+            interface_impulse_fluid=wall_impulse(model, c_half.facets, p_h, dt, I),
+            interface_impulse_solid=dt * jnp.sum(f, axis=0),
+        )
+        return new, rec

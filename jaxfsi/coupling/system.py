@@ -1,0 +1,156 @@
+"""The coupled model and state, and the fluid stage as the coupling sees it.
+
+The fluid never imports the solid nor the reverse: this module joins them through the wall
+facets (positions, normals, measures, normal velocities) and the facet relation of seed
+eq. (3). Facets are ordered ``[interface | rigid | pressure]``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+from ..fluid import rates as fr
+from ..fluid.model import SPHALE
+from ..fluid.neighbours import Neighbours
+from ..fluid.state import FluidState, WallFacets, concat_facets
+from ..fluid.walls import WallRelation
+from ..solid.newmark import SolidModel
+from ..solid.state import SolidState
+from .interface import InterfaceMap
+
+
+class FluidWalls(eqx.Module):
+    """Walls owned by the fluid: rigid facets (``v_fb = 0``) and pressure facets.
+
+    A pressure facet holds the pressure ``p`` (Pa) on the fluid; its normal velocity follows
+    from the facet relation, ``v_fb = (g - p)/K``, and its position (``FluidState.wall_x``)
+    moves with it (a massless piston).
+    """
+
+    rigid: WallFacets
+    pressure_n: Array  # (P, d)
+    pressure_s: Array  # (P,)
+    pressure_p: Array  # (P,) Pa
+
+
+class CoupledModel(eqx.Module):
+    """Everything that defines a coupled problem except its state (a differentiable pytree).
+
+    ``section`` converts the fluid's energies and momentum to the whole body (1-D: the
+    column's cross-section, m^2; 2-D: the unit depth).
+    """
+
+    fluid: SPHALE
+    neighbours: Neighbours
+    walls: FluidWalls
+    solid: SolidModel
+    interface: InterfaceMap
+    section: Array | float
+
+    @property
+    def n_interface(self) -> int:
+        return self.interface.count
+
+    def slices(self) -> tuple[slice, slice, slice]:
+        ni, nr, npr = self.interface.count, self.walls.rigid.count, self.walls.pressure_n.shape[0]
+        return slice(0, ni), slice(ni, ni + nr), slice(ni + nr, ni + nr + npr)
+
+
+class StageCache(eqx.Module):
+    """Fluid quantities of one stage that do not depend on the wall velocity."""
+
+    facets: WallFacets
+    fields: fr.ParticleFields
+    relation: WallRelation
+
+
+class CoupledState(eqx.Module):
+    """State carried by the time loop. ``cache`` holds the fluid relation at ``(fluid, solid.u)``."""
+
+    fluid: FluidState
+    solid: SolidState
+    t: Array  # s
+    n: Array  # step count (int)
+    cache: StageCache
+
+
+class StepRecord(eqx.Module):
+    """What one (macro) step reports; time series are stacks of these. Energies in J."""
+
+    t: Array  # end time of the step, s
+    p_interface: Array  # (K,) facet pressure at the end of the step, Pa
+    v_interface: Array  # (K,) facet normal velocity B v at the end, m/s
+    u_interface: Array  # (K,) facet normal displacement B u at the end, m
+    lam: Array  # (K,) multiplier used by the fluid's corrector in this step, Pa
+    fluid_kinetic: Array
+    fluid_internal: Array
+    solid_kinetic: Array
+    solid_strain: Array
+    solid_algorithmic: Array  # -dt_s^2/8 a'Ma (explicit Newmark's conserved-energy term)
+    solid_rebase: Array  # change of the algorithmic term when a^n is re-based on a new Lambda
+    work_fluid: Array  # interface work given by the fluid in this step (its update's view)
+    work_solid: Array  # interface work received by the solid (its update's view)
+    work_walls: Array  # work of the fluid on its own moving (pressure) facets
+    fluid_momentum: Array  # (d,) kg m/s
+    wall_impulse: Array  # (d,) impulse of the fluid on all its facets in this step, N s
+    interface_impulse_fluid: Array  # (d,) impulse of the fluid on the interface facets, N s
+    interface_impulse_solid: Array  # (d,) impulse the solid's update received, N s
+
+
+def stage_cache(model: CoupledModel, fluid: FluidState, u: Array) -> StageCache:
+    """Fluid fields and facet relation with the interface in the configuration ``X + u``."""
+    w = model.walls
+    facets = concat_facets(
+        model.interface.facets(model.solid.mesh.X, u),
+        w.rigid,
+        WallFacets(x=fluid.wall_x, n=w.pressure_n, s=w.pressure_s),
+    )
+    fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
+    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets))
+
+
+def facet_velocities(model: CoupledModel, cache: StageCache, v_interface: Array) -> Array:
+    """All facet normal velocities (m/s): interface given, rigid zero, pressure from eq. (3)."""
+    _, rig, prs = model.slices()
+    v_p = cache.relation.velocity(model.walls.pressure_p)[prs] if prs.stop > prs.start else v_interface[:0]
+    zeros = jnp.zeros(rig.stop - rig.start, dtype=v_interface.dtype)
+    return jnp.concatenate([v_interface, zeros, jnp.reshape(v_p, (-1,))])
+
+
+def fluid_rates(model: CoupledModel, fluid: FluidState, cache: StageCache, v_interface: Array):
+    """Fluid rates with the interface facets moving at ``v_interface`` (K,). Returns
+    ``(rates, p_k, v_fb)`` for all facets."""
+    v_fb = facet_velocities(model, cache, v_interface)
+    _, _, prs = model.slices()
+    r, p_k = fr.stage_rates(model.fluid, fluid, model.neighbours, cache.fields, cache.facets, cache.relation, v_fb, prs)
+    return r, p_k, v_fb
+
+
+def wall_impulse(model: CoupledModel, facets: WallFacets, p_k: Array, dt, sl: slice | None = None) -> Array:
+    """Impulse (d,), N s, of facet pressures ``p_k`` over ``dt``: ``dt sum_k section s_k p_k n_k``."""
+    if sl is not None:
+        facets = WallFacets(x=facets.x[sl], n=facets.n[sl], s=facets.s[sl])
+        p_k = p_k[sl]
+    return dt * model.section * jnp.sum((facets.s * p_k)[:, None] * facets.n, axis=0)
+
+
+def walls_work(model: CoupledModel, facets: WallFacets, p_k: Array, v_fb: Array, dt) -> Array:
+    """Work (J) of the fluid on its own facets over ``dt`` (non-zero only on pressure facets)."""
+    _, rig, prs = model.slices()
+    sl = slice(rig.start, prs.stop)
+    return dt * model.section * jnp.sum(facets.s[sl] * p_k[sl] * v_fb[sl])
+
+
+def energies(model: CoupledModel, fluid: FluidState, solid: SolidState, dt_s):
+    """Fluid kinetic and internal, solid kinetic, strain and algorithmic energies (J)."""
+    fk, fi = fr.energy(model.fluid, fluid)
+    sk, ss, sa = model.solid.energy(solid, dt_s)
+    return model.section * fk, model.section * fi, sk, ss, sa
+
+
+def initial_multiplier(model: CoupledModel, cache: StageCache, solid: SolidState) -> Array:
+    """``Lambda^0`` from the fluid relation with the wall at its initial velocity (= g_f at rest)."""
+    itf, _, _ = model.slices()
+    return cache.relation.g[itf] - cache.relation.K[itf] * model.interface.B(solid.v)

@@ -1,0 +1,40 @@
+"""SPH-ALE fluid (Vila), Lagrangian frame, acoustic Riemann fluxes, RK2 mid-point."""
+
+from .eos import AbstractEOS, LinearEOS, TaitEOS
+from .kernel import WendlandC2, lattice_beta
+from .model import SPHALE
+from .neighbours import Neighbours, stencil_1d, stencil_half_width
+from .rates import ParticleFields, Rates, advance, energy, facet_relation, momentum, particle_fields, stage_rates
+from .reconstruction import MUSCL, FirstOrder, Minmod, VanLeer
+from .state import FluidState, WallFacets, concat_facets
+from .walls import KernelWallWeight, LatticeWallWeight, WallRelation
+
+__all__ = [
+    "MUSCL",
+    "SPHALE",
+    "AbstractEOS",
+    "FirstOrder",
+    "FluidState",
+    "KernelWallWeight",
+    "LatticeWallWeight",
+    "LinearEOS",
+    "Minmod",
+    "Neighbours",
+    "ParticleFields",
+    "Rates",
+    "TaitEOS",
+    "VanLeer",
+    "WallFacets",
+    "WallRelation",
+    "WendlandC2",
+    "advance",
+    "concat_facets",
+    "energy",
+    "facet_relation",
+    "lattice_beta",
+    "momentum",
+    "particle_fields",
+    "stage_rates",
+    "stencil_1d",
+    "stencil_half_width",
+]

@@ -1,0 +1,182 @@
+"""SPH-ALE rates (physics.md §2), written for one pair and one facet, lifted over the
+slot-major neighbour list.
+
+    dx_i/dt      = v_i
+    domega_i/dt  = omega_i [ sum_j omega_j (v_j - v_i) . grad_i W_ij + sum_k s_k 2 w_ik (v_fb,k - v_i . n_k) ]
+    dm_i/dt      = - omega_i sum_j omega_j 2 rho_E (u_E - u_bar) (e_ij . grad_i W_ij)
+    d(m v)_i/dt  = - omega_i sum_j omega_j 2 [rho_E v_E (u_E - u_bar) + p_E e_ij] (e_ij . grad_i W_ij)
+                   - omega_i sum_k s_k 2 w_ik p_E,ik n_k + m_i g
+
+with ``grad_i W_ij = W'(r) (x_i - x_j)/r / beta``. A stage is split in two so that the
+coupling can solve for the wall between them: :func:`particle_fields` +
+:func:`facet_relation` (no wall velocity needed), then :func:`stage_rates` for given facet normal
+velocities.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+
+import jax.numpy as jnp
+from jax import Array
+
+from .model import SPHALE
+from .neighbours import Neighbours
+from .riemann import acoustic, wall_pressure
+from .state import FluidState, WallFacets
+from .walls import WallRelation, facet_distance, wall_relation
+
+
+class ParticleFields(eqx.Module):
+    """Per-particle quantities of one stage (shapes: N particles, d dimensions)."""
+
+    rho: Array  # (N,) kg/m^3
+    p: Array  # (N,) Pa
+    z: Array  # (N,) impedance rho c, Pa s/m
+    grad_rho: Array  # (N, d) kg/m^4
+    grad_v: Array  # (N, d, d) grad_v[i, a, b] = d v_a / d x_b, 1/s
+    deficit: Array  # (N, d) kernel deficit sum_j omega_j grad_i W_ij, 1/m
+
+
+class Rates(eqx.Module):
+    """Time derivatives of the fluid state."""
+
+    x: Array  # (N, d) m/s
+    mv: Array  # (N, d) momentum rate, N
+    omega: Array  # (N,) m^d/s
+    mass: Array  # (N,) kg/s
+    wall_x: Array  # (P, d) velocity of the pressure facets, m/s
+
+
+def _safe_norm(d: Array) -> Array:
+    sq = jnp.sum(d * d, axis=-1)
+    safe = jnp.where(sq > 0.0, sq, 1.0)
+    return jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
+
+
+def _pair_geometry(model: SPHALE, x: Array, nbr: Neighbours):
+    """``rel = x_j - x_i`` (S, N, d), ``e_ij`` (S, N, d), ``F = e_ij . grad_i W_ij`` (S, N) >= 0."""
+    rel = x[nbr.idx] - x[None, :, :]
+    r = _safe_norm(rel)
+    e = rel / jnp.where(r > 0.0, r, 1.0)[..., None]
+    f = jnp.where(nbr.mask, -model.kernel.dw(r, model.h) / model.beta, 0.0)
+    return rel, e, f
+
+
+def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> ParticleFields:
+    """First pass of a stage: EOS, SPH gradients and the kernel deficit."""
+    rho = state.rho
+    p = model.eos.pressure(rho)
+    z = rho * model.eos.sound_speed(rho)
+    rel, e, f = _pair_geometry(model, state.x, nbr)
+    grad_w = f[..., None] * e  # grad_i W_ij = W'(r) (x_i - x_j)/r / beta (points to j), (S, N, d)
+    om_j = state.omega[nbr.idx]  # (S, N)
+    deficit = jnp.sum(om_j[..., None] * grad_w, axis=0)
+    drho = rho[nbr.idx] - rho[None, :]
+    grad_rho = jnp.sum((om_j * drho)[..., None] * grad_w, axis=0)
+    dv = state.v[nbr.idx] - state.v[None, :, :]  # (S, N, d)
+    grad_v = jnp.einsum("sn,sna,snb->nab", om_j, dv, grad_w)
+    return ParticleFields(rho=rho, p=p, z=z, grad_rho=grad_rho, grad_v=grad_v, deficit=deficit)
+
+
+def facet_relation(
+    model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets
+) -> WallRelation:
+    """The fluid's facet relation (seed eq. 3) for the current particles and facets."""
+    r = facet_distance(state.x, facets)
+    w = model.wall_weight(model.kernel, model.h, r, facets, fields.deficit)
+    return wall_relation(w, state.omega, fields.p, fields.z, state.v, facets)
+
+
+def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, rel, e, f):
+    """Interior fluxes: returns the mass and momentum rates (N,), (N, d)."""
+    eos, rec = model.eos, model.reconstruction
+    idx = nbr.idx
+    rho_i, rho_j = fields.rho[None, :], fields.rho[idx]
+    v_i, v_j = state.v[None, :, :], state.v[idx]
+    if rec.needs_gradients:
+        s_rho_i = jnp.sum(fields.grad_rho[None, :, :] * rel, axis=-1)
+        s_rho_j = jnp.sum(fields.grad_rho[idx] * rel, axis=-1)
+        s_v_i = jnp.einsum("nab,snb->sna", fields.grad_v, rel)
+        s_v_j = jnp.einsum("snab,snb->sna", fields.grad_v[idx], rel)
+    else:
+        s_rho_i = s_rho_j = jnp.zeros_like(f)
+        s_v_i = s_v_j = jnp.zeros_like(rel)
+    rho_l, rho_r = rec.faces(rho_i, s_rho_i, rho_j, s_rho_j)
+    v_l, v_r = rec.faces(v_i, s_v_i, v_j, s_v_j)
+    p_l, p_r = eos.pressure(rho_l), eos.pressure(rho_r)
+    z_l, z_r = rho_l * eos.sound_speed(rho_l), rho_r * eos.sound_speed(rho_r)
+    u_l, u_r = jnp.sum(v_l * e, axis=-1), jnp.sum(v_r * e, axis=-1)
+    u_e, p_e = acoustic(z_l, u_l, p_l, z_r, u_r, p_r)
+    om_ij = state.omega[None, :] * state.omega[idx]
+    mom = p_e[..., None] * e
+    if model.mass_flux:
+        u_bar = 0.5 * jnp.sum((v_i + v_j) * e, axis=-1)
+        rho_e = eos.density(p_e)
+        v_mean = 0.5 * (v_l + v_r)
+        v_e = u_e[..., None] * e + v_mean - jnp.sum(v_mean * e, axis=-1, keepdims=True) * e
+        mass_flux = rho_e * (u_e - u_bar)
+        mom = mom + mass_flux[..., None] * v_e
+        dmass = -jnp.sum(2.0 * om_ij * mass_flux * f, axis=0)
+    else:
+        dmass = jnp.zeros_like(state.mass)
+    dmv = -jnp.sum((2.0 * om_ij * f)[..., None] * mom, axis=0)
+    return dmass, dmv
+
+
+def stage_rates(
+    model: SPHALE,
+    state: FluidState,
+    nbr: Neighbours,
+    fields: ParticleFields,
+    facets: WallFacets,
+    relation: WallRelation,
+    v_fb: Array,
+    pressure_facets: slice,
+) -> tuple[Rates, Array]:
+    """Second pass of a stage: the rates for given facet normal velocities ``v_fb`` (K,).
+
+    ``pressure_facets`` is the slice of ``facets`` that are the fluid's own pressure facets
+    (their velocity is the rate of ``state.wall_x``). Returns the rates and the facet
+    pressures ``p_k`` (K,), Pa; the force of the fluid on facet ``k`` is ``p_k s_k n_k``.
+    """
+    rel, e, f = _pair_geometry(model, state.x, nbr)
+    dmass, dmv = _pair_flux(model, state, fields, nbr, rel, e, f)
+    w = relation.w
+    u_n = state.v @ facets.n.T  # (N, K)
+    p_e = wall_pressure(fields.p[:, None], fields.z[:, None], u_n, v_fb[None, :])
+    sw = 2.0 * w * facets.s[None, :]
+    domega = state.omega * (
+        jnp.trace(fields.grad_v, axis1=1, axis2=2) + jnp.sum(sw * (v_fb[None, :] - u_n), axis=1)
+    )
+    dmv = dmv - state.omega[:, None] * ((sw * p_e) @ facets.n) + state.mass[:, None] * model.gravity
+    p_k = jnp.sum(2.0 * state.omega[:, None] * w * p_e, axis=0)
+    wall_v = v_fb[pressure_facets, None] * facets.n[pressure_facets]
+    return Rates(x=state.v, mv=dmv, omega=domega, mass=dmass, wall_x=wall_v), p_k
+
+
+def advance(state: FluidState, r: Rates, dt) -> FluidState:
+    """``Y + dt F``: explicit update of the conserved variables (momentum, volume, mass)."""
+    mass = state.mass + dt * r.mass
+    mv = state.mass[:, None] * state.v + dt * r.mv
+    return FluidState(
+        x=state.x + dt * r.x,
+        v=mv / mass[:, None],
+        omega=state.omega + dt * r.omega,
+        mass=mass,
+        wall_x=state.wall_x + dt * r.wall_x,
+    )
+
+
+def momentum(state: FluidState) -> Array:
+    """Total fluid momentum (d,), kg m/s (per unit section in 1-D)."""
+    return jnp.sum(state.mass[:, None] * state.v, axis=0)
+
+
+def energy(model: SPHALE, state: FluidState) -> tuple[Array, Array]:
+    """Kinetic and internal energy (J; per unit section in 1-D)."""
+    kin = 0.5 * jnp.sum(state.mass * jnp.sum(state.v**2, axis=-1))
+    internal = jnp.sum(state.mass * model.eos.internal_energy(state.rho))
+    return kin, internal
+
+

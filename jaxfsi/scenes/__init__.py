@@ -1,0 +1,1 @@
+"""Scenes: plain functions that build a model and its initial state from typed parameters."""

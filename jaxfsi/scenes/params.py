@@ -1,0 +1,149 @@
+"""Typed scene parameters: frozen dataclasses whose fields carry a unit and a description,
+overridable from the command line with dotted names (``--set fluid.c0=1400``).
+
+Choice fields are :class:`enum.Enum` types; "auto" fields are ``Optional`` and ``None``
+means "derived" (e.g. a time step from the stability limits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import types
+import typing
+from typing import Any
+
+
+def param(default, unit: str = "-", doc: str = "", **kw):
+    """A dataclass field with a unit and a one-line description."""
+    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc}, **kw)
+
+
+def group(factory):
+    """A nested parameter group."""
+    return dataclasses.field(default_factory=factory, metadata={"group": True})
+
+
+class Precision(enum.Enum):
+    FLOAT64 = "float64"
+    FLOAT32 = "float32"
+
+
+def _hints(cls) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _convert(text: str, tp, name: str):
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        if type(None) in args and text.strip().lower() in ("auto", "none"):
+            return None
+        return _convert(text, inner[0], name)
+    if isinstance(tp, type) and issubclass(tp, enum.Enum):
+        for member in tp:
+            if member.value == text:
+                return member
+        allowed = ", ".join(m.value for m in tp)
+        raise ValueError(f"{name} must be one of {allowed} (got {text!r})")
+    if tp is bool:
+        low = text.strip().lower()
+        if low in ("1", "true", "yes", "on"):
+            return True
+        if low in ("0", "false", "no", "off"):
+            return False
+        raise ValueError(f"{name} must be true or false (got {text!r})")
+    if tp is int:
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"{name} must be an integer (got {text!r})") from None
+        if not value.is_integer():
+            raise ValueError(f"{name} must be an integer (got {text!r})")
+        return int(value)
+    if tp is float:
+        try:
+            return float(text)
+        except ValueError:
+            raise ValueError(f"{name} must be a number (got {text!r})") from None
+    raise TypeError(f"cannot parse parameter {name} of type {tp}")
+
+
+def override(params, name: str, text: str):
+    """Return a copy of ``params`` with the dotted parameter ``name`` set from ``text``."""
+    head, _, rest = name.partition(".")
+    fields = {f.name: f for f in dataclasses.fields(params)}
+    if head not in fields:
+        raise ValueError(f"unknown parameter {name!r}; `jaxfsi show SCENE` lists them")
+    f = fields[head]
+    if f.metadata.get("group"):
+        if not rest:
+            raise ValueError(f"{name!r} is a group; set one of its fields, e.g. {name}.{_first(getattr(params, head))}")
+        return dataclasses.replace(params, **{head: override(getattr(params, head), rest, text)})
+    if rest:
+        raise ValueError(f"unknown parameter {name!r}")
+    return dataclasses.replace(params, **{head: _convert(text, _hints(type(params))[head], name)})
+
+
+def _first(obj) -> str:
+    return dataclasses.fields(obj)[0].name
+
+
+def apply_overrides(params, assignments: list[str]):
+    """Apply ``name=value`` strings in order."""
+    for a in assignments:
+        if "=" not in a:
+            raise ValueError(f"--set expects name=value (got {a!r})")
+        name, text = a.split("=", 1)
+        params = override(params, name.strip(), text.strip())
+    return params
+
+
+def describe(params, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """Rows ``(name, value, unit, description)`` of every leaf parameter."""
+    rows = []
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if f.metadata.get("group"):
+            rows += describe(value, prefix + f.name + ".")
+            continue
+        if isinstance(value, enum.Enum):
+            hint = _hints(type(params))[f.name]
+            choices = "|".join(m.value for m in hint)
+            shown, doc = value.value, f"{f.metadata.get('doc', '')} ({choices})"
+        else:
+            shown = "auto" if value is None else repr(value)
+            doc = f.metadata.get("doc", "")
+        rows.append((prefix + f.name, shown, f.metadata.get("unit", "-"), doc))
+    return rows
+
+
+def flatten(params, prefix: str = "") -> dict[str, Any]:
+    """Flat ``{dotted name: plain value}`` (enums by value, ``None`` as "auto") for files."""
+    out = {}
+    for f in dataclasses.fields(params):
+        value = getattr(params, f.name)
+        if f.metadata.get("group"):
+            out.update(flatten(value, prefix + f.name + "."))
+        elif isinstance(value, enum.Enum):
+            out[prefix + f.name] = value.value
+        else:
+            out[prefix + f.name] = "auto" if value is None else value
+    return out
+
+
+def unflatten(cls, flat: dict[str, Any]):
+    """Rebuild a parameter object of type ``cls`` from :func:`flatten`'s output."""
+    params = cls()
+    for name, value in flat.items():
+        params = override(params, name, str(value))
+    return params
+
+
+def require_positive(name: str, value, allow_zero: bool = False):
+    """``ValueError`` naming the parameter unless ``value > 0`` (or ``>= 0``)."""
+    ok = value >= 0 if allow_zero else value > 0
+    if not (ok and value == value and abs(value) != float("inf")):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise ValueError(f"{name} must be finite and {bound} (got {value!r})")

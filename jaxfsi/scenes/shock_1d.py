@@ -1,0 +1,283 @@
+"""Scene ``shock-1d`` (seed §4.1, physics.md §6.1): a water column and an elastic bar.
+
+Fluid on ``[-L_f, 0]`` (rigid closed end at ``-L_f``), truss bar on ``[0, L_s]`` clamped at
+``L_s``, both of section ``A``. Load ``uniform``: the fluid starts at rest at ``p0``;
+``held``: the fluid starts at zero pressure and ``p0`` is held at ``x = -L_f`` (a shock
+crosses the column first). Exact reference: :mod:`jaxfsi.reference.acoustic_1d`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .. import fluid as fl
+from .. import solid as so
+from ..coupling import MGC, CoupledModel, FluidWalls, InterfaceMap, SameStep
+from ..reference.acoustic_1d import Acoustic1D, LoadKind
+from .params import Precision, group, param, require_positive
+
+NAME = "shock-1d"
+
+#: Fluid stability limit ``dt_f <= FLUID_CFL_LIMIT * h / max_i(c_i + |v_i|)`` of RK2 with the
+#: acoustic Riemann fluxes (measured: see docs/theory.md §6 and tests/test_stability.py).
+FLUID_CFL_LIMIT = 1.0
+
+
+class EOSKind(enum.Enum):
+    LINEAR = "linear"
+    TAIT = "tait"
+
+
+class ReconstructionKind(enum.Enum):
+    MUSCL = "muscl"
+    FIRST = "first"
+
+
+class WallWeightKind(enum.Enum):
+    LATTICE = "lattice"
+    KERNEL = "kernel"
+
+
+class SchemeKind(enum.Enum):
+    SAME_STEP = "same-step"
+    MGC = "mgc"
+
+
+@dataclasses.dataclass(frozen=True)
+class FluidParams:
+    rho0: float = param(1000.0, "kg/m^3", "reference density (density at t = 0)")
+    c0: float = param(1500.0, "m/s", "sound speed")
+    length: float = param(1.0, "m", "column length L_f")
+    particles: int = param(1000, "-", "number of SPH particles")
+    eos: EOSKind = param(EOSKind.LINEAR, "-", "equation of state")
+    h_factor: float = param(1.5, "-", "smoothing length h / dx (kernel support 2h)")
+    reconstruction: ReconstructionKind = param(ReconstructionKind.MUSCL, "-", "face reconstruction (minmod MUSCL or first order)")
+    wall_weight: WallWeightKind = param(WallWeightKind.LATTICE, "-", "wall weight: lattice-consistent or the seed's W_ik")
+    beta_correction: bool = param(True, "-", "divide grad W by the lattice factor beta")
+    mass_flux: bool = param(True, "-", "keep the Riemann solver's mass flux")
+    cfl: float = param(0.5, "-", "automatic dt_f as this fraction of the fluid stability limit")
+
+
+@dataclasses.dataclass(frozen=True)
+class SolidParams:
+    rho: float = param(2700.0, "kg/m^3", "bar density")
+    E: float = param(67.5e9, "Pa", "Young's modulus")
+    area: float = param(0.01, "m^2", "cross-section of bar and column")
+    length: float = param(1.0, "m", "bar length L_s")
+    elements: int = param(100, "-", "number of truss elements")
+    cfl: float = param(0.9, "-", "automatic dt_s as this fraction of l_e / c_s")
+
+
+@dataclasses.dataclass(frozen=True)
+class LoadParams:
+    p0: float = param(20e6, "Pa", "initial fluid pressure (uniform) or pressure held at x = -L_f (held)")
+    kind: LoadKind = param(LoadKind.UNIFORM, "-", "load kind")
+
+
+@dataclasses.dataclass(frozen=True)
+class Shock1DParams:
+    fluid: FluidParams = group(FluidParams)
+    solid: SolidParams = group(SolidParams)
+    load: LoadParams = group(LoadParams)
+    t_end: float = param(2e-3, "s", "end time")
+    dt_f: float | None = param(None, "s", "fluid time step (auto: from the stability limits)")
+    dt_s: float | None = param(None, "s", "solid time step (auto: from the stability limits)")
+    scheme: SchemeKind = param(SchemeKind.SAME_STEP, "-", "coupling scheme")
+    m: int | None = param(None, "-", "step ratio dt_f/dt_s for mgc (auto: from dt_f and dt_s)")
+    precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
+    snapshots: int = param(20, "-", "number of field snapshots written over the run")
+
+
+def smoothing_length(p: Shock1DParams) -> float:
+    return p.fluid.h_factor * p.fluid.length / p.fluid.particles
+
+
+def fluid_limit(p: Shock1DParams) -> float:
+    """Fluid stability limit (s) at t = 0: ``FLUID_CFL_LIMIT h / c0`` (the fluid starts at rest)."""
+    return FLUID_CFL_LIMIT * smoothing_length(p) / p.fluid.c0
+
+
+def solid_limit(p: Shock1DParams) -> float:
+    """Solid stability limit (s): ``l_e / c_s`` for lumped-mass truss elements."""
+    return p.solid.length / p.solid.elements / math.sqrt(p.solid.E / p.solid.rho)
+
+
+def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
+    """``(dt_f, dt_s, m)`` after validation of the step sizes against the scheme and limits.
+
+    Same-step: ``dt_f = dt_s``, ``m = 1``, by default ``min`` of both sides' ``cfl x limit``.
+    MGC (solid finer, ``dt_f = m dt_s``): ``dt_s`` by default from the solid limit, ``dt_f``
+    from ``m`` or from the fluid limit rounded down to a multiple of ``dt_s``.
+    """
+    lf, ls = fluid_limit(p), solid_limit(p)
+    for name, v in (("dt_f", p.dt_f), ("dt_s", p.dt_s)):
+        if v is not None:
+            require_positive(name, v)
+    if p.m is not None and p.m < 1:
+        raise ValueError(f"m must be an integer >= 1 (got {p.m})")
+    if p.scheme is SchemeKind.SAME_STEP:
+        if p.m not in (None, 1):
+            raise ValueError(f"m must be 1 for scheme=same-step (got {p.m})")
+        if p.dt_f is not None and p.dt_s is not None and not math.isclose(p.dt_f, p.dt_s, rel_tol=1e-12):
+            raise ValueError(f"scheme=same-step needs dt_f == dt_s (got {p.dt_f} and {p.dt_s}); use scheme=mgc")
+        dt = p.dt_f if p.dt_f is not None else p.dt_s
+        if dt is None:
+            dt = min(p.fluid.cfl * lf, p.solid.cfl * ls)
+        dt_f = dt_s = dt
+        m = 1
+    else:
+        dt_f, dt_s, m = _mgc_steps(p, p.fluid.cfl * lf, p.solid.cfl * ls)
+    if dt_f > lf * (1 + 1e-12):
+        raise ValueError(f"dt_f = {dt_f:.6g} s is above the fluid stability limit {lf:.6g} s (allowed: 0 < dt_f <= {lf:.6g})")
+    if dt_s > ls * (1 + 1e-12):
+        raise ValueError(f"dt_s = {dt_s:.6g} s is above the solid stability limit {ls:.6g} s (allowed: 0 < dt_s <= {ls:.6g})")
+    return dt_f, dt_s, m
+
+
+def _mgc_steps(p: Shock1DParams, auto_f: float, auto_s: float) -> tuple[float, float, int]:
+    """Solid-finer steps ``dt_f = m dt_s`` from whichever of ``dt_f``, ``dt_s``, ``m`` are set."""
+    if p.dt_f is not None and p.dt_s is not None:
+        ratio = p.dt_f / p.dt_s
+        m = round(ratio)
+        if m < 1 or abs(ratio - m) > 1e-9 * ratio:
+            raise ValueError(f"dt_f/dt_s must be an integer >= 1 for scheme=mgc (got {ratio:.12g})")
+        if p.m is not None and p.m != m:
+            raise ValueError(f"m = {p.m} contradicts dt_f/dt_s = {m}")
+        return p.dt_f, p.dt_f / m, m
+    if p.m is not None:
+        if p.dt_f is not None:
+            return p.dt_f, p.dt_f / p.m, p.m
+        if p.dt_s is not None:
+            return p.m * p.dt_s, p.dt_s, p.m
+        dt_f = min(auto_f, p.m * auto_s)
+        return dt_f, dt_f / p.m, p.m
+    if p.dt_s is not None:
+        m = max(1, int(math.floor(auto_f / p.dt_s)))
+        return m * p.dt_s, p.dt_s, m
+    dt_f = p.dt_f if p.dt_f is not None else auto_f
+    m = max(1, int(math.ceil(dt_f / auto_s - 1e-12)))
+    return dt_f, dt_f / m, m
+
+
+def validate(p: Shock1DParams) -> None:
+    """Raise ``ValueError`` naming the parameter for any non-physical or unstable input."""
+    f, s, ld = p.fluid, p.solid, p.load
+    for name, v in (
+        ("fluid.rho0", f.rho0), ("fluid.c0", f.c0), ("fluid.length", f.length), ("fluid.h_factor", f.h_factor),
+        ("fluid.cfl", f.cfl), ("solid.rho", s.rho), ("solid.E", s.E), ("solid.area", s.area),
+        ("solid.length", s.length), ("solid.cfl", s.cfl), ("t_end", p.t_end),
+    ):
+        require_positive(name, v)
+    if f.cfl > 1 or s.cfl > 1:
+        raise ValueError(f"fluid.cfl and solid.cfl must be in (0, 1] (got {f.cfl}, {s.cfl})")
+    if not math.isfinite(ld.p0):
+        raise ValueError(f"load.p0 must be finite (got {ld.p0})")
+    if f.h_factor < 1.0 or f.h_factor > 3.0:
+        raise ValueError(f"fluid.h_factor must be in [1, 3] (got {f.h_factor})")
+    need = 2 * (fl.stencil_half_width(f.h_factor)) + 1
+    if f.particles < need:
+        raise ValueError(
+            f"fluid.particles must be >= {need} for h = {f.h_factor} dx (the kernel support spans {need} particles); got {f.particles}"
+        )
+    if s.elements < 1:
+        raise ValueError(f"solid.elements must be >= 1 (got {s.elements})")
+    if p.snapshots < 0:
+        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
+    if ld.kind is LoadKind.UNIFORM and f.eos is EOSKind.TAIT and ld.p0 < 0:
+        raise ValueError("load.p0 must be >= 0 with the Tait EOS")
+    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
+        raise ValueError("precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
+                         "jax.config.update('jax_enable_x64', True) first)")
+    time_steps(p)
+
+
+def dtype_of(p: Shock1DParams):
+    return jnp.float64 if p.precision is Precision.FLOAT64 else jnp.float32
+
+
+def reference(p: Shock1DParams) -> Acoustic1D:
+    """The exact linear-acoustic problem with the same parameters."""
+    return Acoustic1D(
+        rho_f=p.fluid.rho0, c_f=p.fluid.c0, L_f=p.fluid.length, rho_s=p.solid.rho, E=p.solid.E,
+        L_s=p.solid.length, area=p.solid.area, p0=p.load.p0, load=p.load.kind,
+    )
+
+
+def scheme(p: Shock1DParams):
+    dt_f, dt_s, m = time_steps(p)
+    if p.scheme is SchemeKind.SAME_STEP:
+        return SameStep(dt=dt_f)
+    return MGC(dt=dt_f, m_ratio=m)
+
+
+def build(p: Shock1DParams):
+    """Validate and build ``(model, scheme, fluid_state, solid_state)``."""
+    validate(p)
+    dt = dtype_of(p)
+    f, s, ld = p.fluid, p.solid, p.load
+    n = f.particles
+    dx = f.length / n
+    h = f.h_factor * dx
+    kernel = fl.WendlandC2(dim=1)
+    held = ld.kind is LoadKind.HELD
+    p_init = 0.0 if held else ld.p0
+    if f.eos is EOSKind.LINEAR:
+        eos = fl.LinearEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), p_ref=jnp.asarray(p_init, dt))
+        rho_init = f.rho0
+    else:
+        eos = fl.TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=jnp.asarray(7.0, dt))
+        rho_init = float(fl.TaitEOS(rho0=f.rho0, c0=f.c0, gamma=7.0).density(p_init))
+    fluid_model = fl.SPHALE(
+        eos=eos,
+        kernel=kernel,
+        h=jnp.asarray(h, dt),
+        beta=jnp.asarray(fl.lattice_beta(kernel, f.h_factor) if f.beta_correction else 1.0, dt),
+        gravity=jnp.zeros(1, dt),
+        reconstruction=fl.MUSCL() if f.reconstruction is ReconstructionKind.MUSCL else fl.FirstOrder(),
+        wall_weight=fl.LatticeWallWeight() if f.wall_weight is WallWeightKind.LATTICE else fl.KernelWallWeight(),
+        mass_flux=f.mass_flux,
+    )
+    x = -f.length + (np.arange(n) + 0.5) * dx
+    end = fl.WallFacets(x=jnp.asarray([[-f.length]], dt), n=jnp.asarray([[-1.0]], dt), s=jnp.ones(1, dt))
+    empty = fl.WallFacets(x=jnp.zeros((0, 1), dt), n=jnp.zeros((0, 1), dt), s=jnp.zeros(0, dt))
+    walls = FluidWalls(
+        rigid=empty if held else end,
+        pressure_n=end.n if held else empty.n,
+        pressure_s=end.s if held else empty.s,
+        pressure_p=jnp.asarray([ld.p0] if held else [], dt),
+    )
+    fluid0 = fl.FluidState(
+        x=jnp.asarray(x[:, None], dt),
+        v=jnp.zeros((n, 1), dt),
+        omega=jnp.full(n, dx, dt),
+        mass=jnp.full(n, rho_init * dx, dt),
+        wall_x=end.x if held else empty.x,
+    )
+    material = so.LinearElastic(E=jnp.asarray(s.E, dt), rho=jnp.asarray(s.rho, dt))
+    bar = so.uniform_bar(s.length, s.elements, jnp.asarray(s.area, dt), material, dt)
+    free = jnp.ones((s.elements + 1, 1), dt).at[-1].set(0.0)
+    solid_model = so.SolidModel(mesh=bar, free=free, f_body=jnp.zeros((s.elements + 1, 1), dt))
+    interface = InterfaceMap(
+        nodes=jnp.zeros((1, 1), jnp.int32),
+        weights=jnp.ones((1, 1), dt),
+        normals=jnp.ones((1, 1), dt),
+        S=jnp.asarray([s.area], dt),
+        s_fluid=jnp.ones(1, dt),
+    )
+    model = CoupledModel(
+        fluid=fluid_model,
+        neighbours=fl.stencil_1d(n, fl.stencil_half_width(f.h_factor)),
+        walls=walls,
+        solid=solid_model,
+        interface=interface,
+        section=jnp.asarray(s.area, dt),
+    )
+    zeros = jnp.zeros((s.elements + 1, 1), dt)
+    solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
+    return model, scheme(p), fluid0, solid0
