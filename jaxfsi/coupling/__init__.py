@@ -2,14 +2,13 @@
 
 from .interface import InterfaceMap, solve_multiplier
 from .schemes import MGC, AbstractScheme, SameStep
-from .system import CoupledModel, CoupledState, FluidWalls, StepRecord
+from .system import CoupledModel, CoupledState, StepRecord
 
 __all__ = [
     "MGC",
     "AbstractScheme",
     "CoupledModel",
     "CoupledState",
-    "FluidWalls",
     "InterfaceMap",
     "SameStep",
     "StepRecord",

@@ -14,25 +14,12 @@ from jax import Array
 from ..fluid import rates as fr
 from ..fluid.model import SPHALE
 from ..fluid.neighbours import Neighbours
-from ..fluid.state import FluidState, WallFacets, concat_facets
+from ..fluid.boundary import FluidWalls, StageCache, assemble_facets, facet_velocities as _fluid_facet_velocities
+from ..fluid.state import FluidState, WallFacets
 from ..fluid.walls import WallRelation
 from ..solid.newmark import SolidModel
 from ..solid.state import SolidState
 from .interface import InterfaceMap
-
-
-class FluidWalls(eqx.Module):
-    """Walls owned by the fluid: rigid facets (``v_fb = 0``) and pressure facets.
-
-    A pressure facet holds the pressure ``p`` (Pa) on the fluid; its normal velocity follows
-    from the facet relation, ``v_fb = (g - p)/K``, and its position (``FluidState.wall_x``)
-    moves with it (a massless piston).
-    """
-
-    rigid: WallFacets
-    pressure_n: Array  # (P, d)
-    pressure_s: Array  # (P,)
-    pressure_p: Array  # (P,) Pa
 
 
 class CoupledModel(eqx.Module):
@@ -54,16 +41,7 @@ class CoupledModel(eqx.Module):
         return self.interface.count
 
     def slices(self) -> tuple[slice, slice, slice]:
-        ni, nr, npr = self.interface.count, self.walls.rigid.count, self.walls.pressure_n.shape[0]
-        return slice(0, ni), slice(ni, ni + nr), slice(ni + nr, ni + nr + npr)
-
-
-class StageCache(eqx.Module):
-    """Fluid quantities of one stage that do not depend on the wall velocity."""
-
-    facets: WallFacets
-    fields: fr.ParticleFields
-    relation: WallRelation
+        return self.walls.slices(self.interface.count)
 
 
 class CoupledState(eqx.Module):
@@ -101,22 +79,14 @@ class StepRecord(eqx.Module):
 
 def stage_cache(model: CoupledModel, fluid: FluidState, u: Array) -> StageCache:
     """Fluid fields and facet relation with the interface in the configuration ``X + u``."""
-    w = model.walls
-    facets = concat_facets(
-        model.interface.facets(model.solid.mesh.X, u),
-        w.rigid,
-        WallFacets(x=fluid.wall_x, n=w.pressure_n, s=w.pressure_s),
-    )
+    facets = assemble_facets(model.interface.facets(model.solid.mesh.X, u), model.walls, fluid)
     fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
     return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets))
 
 
 def facet_velocities(model: CoupledModel, cache: StageCache, v_interface: Array) -> Array:
     """All facet normal velocities (m/s): interface given, rigid zero, pressure from eq. (3)."""
-    _, rig, prs = model.slices()
-    v_p = cache.relation.velocity(model.walls.pressure_p)[prs] if prs.stop > prs.start else v_interface[:0]
-    zeros = jnp.zeros(rig.stop - rig.start, dtype=v_interface.dtype)
-    return jnp.concatenate([v_interface, zeros, jnp.reshape(v_p, (-1,))])
+    return _fluid_facet_velocities(model.walls, cache.relation, v_interface)
 
 
 def fluid_rates(model: CoupledModel, fluid: FluidState, cache: StageCache, v_interface: Array):

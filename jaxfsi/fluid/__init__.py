@@ -1,5 +1,6 @@
 """SPH-ALE fluid (Vila), Lagrangian frame, acoustic Riemann fluxes, RK2 mid-point."""
 
+from .boundary import FluidWalls, StageCache, rk2_step
 from .eos import AbstractEOS, LinearEOS, TaitEOS
 from .kernel import WendlandC2, lattice_beta
 from .model import SPHALE
@@ -15,6 +16,7 @@ __all__ = [
     "AbstractEOS",
     "FirstOrder",
     "FluidState",
+    "FluidWalls",
     "KernelWallWeight",
     "LatticeWallWeight",
     "LinearEOS",
@@ -22,6 +24,7 @@ __all__ = [
     "Neighbours",
     "ParticleFields",
     "Rates",
+    "StageCache",
     "TaitEOS",
     "VanLeer",
     "WallFacets",
@@ -34,6 +37,7 @@ __all__ = [
     "lattice_beta",
     "momentum",
     "particle_fields",
+    "rk2_step",
     "stage_rates",
     "stencil_1d",
     "stencil_half_width",

@@ -17,10 +17,12 @@ from __future__ import annotations
 
 import equinox as eqx
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
 from .model import SPHALE
+from .vec import dot, matvec, norm, slot_sum
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
@@ -48,16 +50,22 @@ class Rates(eqx.Module):
     wall_x: Array  # (P, d) velocity of the pressure facets, m/s
 
 
-def _safe_norm(d: Array) -> Array:
-    sq = jnp.sum(d * d, axis=-1)
-    safe = jnp.where(sq > 0.0, sq, 1.0)
-    return jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
+def gather(nbr: Neighbours, *fields: Array) -> tuple[Array, ...]:
+    """Neighbour values ``field[idx]`` (S, N, ...) of each field, gathered once.
+
+    The optimisation barriers keep XLA from fusing the fields' producers into the gather
+    (which recomputes a field once per slot) and the gather into each of its consumers;
+    both made the flux pass several times slower on CPU.
+    """
+    fields = jax.lax.optimization_barrier(fields)
+    return jax.lax.optimization_barrier(tuple(f[nbr.idx] for f in fields))
 
 
 def _pair_geometry(model: SPHALE, x: Array, nbr: Neighbours):
     """``rel = x_j - x_i`` (S, N, d), ``e_ij`` (S, N, d), ``F = e_ij . grad_i W_ij`` (S, N) >= 0."""
-    rel = x[nbr.idx] - x[None, :, :]
-    r = _safe_norm(rel)
+    (x_j,) = gather(nbr, x)
+    rel = x_j - x[None, :, :]
+    r = norm(rel)
     e = rel / jnp.where(r > 0.0, r, 1.0)[..., None]
     f = jnp.where(nbr.mask, -model.kernel.dw(r, model.h) / model.beta, 0.0)
     return rel, e, f
@@ -70,12 +78,12 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     z = rho * model.eos.sound_speed(rho)
     rel, e, f = _pair_geometry(model, state.x, nbr)
     grad_w = f[..., None] * e  # grad_i W_ij = W'(r) (x_i - x_j)/r / beta (points to j), (S, N, d)
-    om_j = state.omega[nbr.idx]  # (S, N)
-    deficit = jnp.sum(om_j[..., None] * grad_w, axis=0)
-    drho = rho[nbr.idx] - rho[None, :]
-    grad_rho = jnp.sum((om_j * drho)[..., None] * grad_w, axis=0)
-    dv = state.v[nbr.idx] - state.v[None, :, :]  # (S, N, d)
-    grad_v = jnp.einsum("sn,sna,snb->nab", om_j, dv, grad_w)
+    om_j, rho_j, v_j = gather(nbr, state.omega, rho, state.v)
+    deficit = slot_sum(om_j[..., None] * grad_w)
+    drho = rho_j - rho[None, :]
+    grad_rho = slot_sum((om_j * drho)[..., None] * grad_w)
+    dv = v_j - state.v[None, :, :]  # (S, N, d)
+    grad_v = slot_sum(om_j[..., None, None] * dv[..., :, None] * grad_w[..., None, :])
     return ParticleFields(rho=rho, p=p, z=z, grad_rho=grad_rho, grad_v=grad_v, deficit=deficit)
 
 
@@ -91,36 +99,36 @@ def facet_relation(
 def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, rel, e, f):
     """Interior fluxes: returns the mass and momentum rates (N,), (N, d)."""
     eos, rec = model.eos, model.reconstruction
-    idx = nbr.idx
-    rho_i, rho_j = fields.rho[None, :], fields.rho[idx]
-    v_i, v_j = state.v[None, :, :], state.v[idx]
+    rho_i, v_i = fields.rho[None, :], state.v[None, :, :]
     if rec.needs_gradients:
-        s_rho_i = jnp.sum(fields.grad_rho[None, :, :] * rel, axis=-1)
-        s_rho_j = jnp.sum(fields.grad_rho[idx] * rel, axis=-1)
-        s_v_i = jnp.einsum("nab,snb->sna", fields.grad_v, rel)
-        s_v_j = jnp.einsum("snab,snb->sna", fields.grad_v[idx], rel)
+        rho_j, v_j, om_j, g_rho_j, g_v_j = gather(nbr, fields.rho, state.v, state.omega, fields.grad_rho, fields.grad_v)
+        s_rho_i = dot(fields.grad_rho[None, :, :], rel)
+        s_rho_j = dot(g_rho_j, rel)
+        s_v_i = matvec(fields.grad_v[None, :, :, :], rel)
+        s_v_j = matvec(g_v_j, rel)
     else:
+        rho_j, v_j, om_j = gather(nbr, fields.rho, state.v, state.omega)
         s_rho_i = s_rho_j = jnp.zeros_like(f)
         s_v_i = s_v_j = jnp.zeros_like(rel)
     rho_l, rho_r = rec.faces(rho_i, s_rho_i, rho_j, s_rho_j)
     v_l, v_r = rec.faces(v_i, s_v_i, v_j, s_v_j)
     p_l, p_r = eos.pressure(rho_l), eos.pressure(rho_r)
     z_l, z_r = rho_l * eos.sound_speed(rho_l), rho_r * eos.sound_speed(rho_r)
-    u_l, u_r = jnp.sum(v_l * e, axis=-1), jnp.sum(v_r * e, axis=-1)
+    u_l, u_r = dot(v_l, e), dot(v_r, e)
     u_e, p_e = acoustic(z_l, u_l, p_l, z_r, u_r, p_r)
-    om_ij = state.omega[None, :] * state.omega[idx]
+    om_ij = state.omega[None, :] * om_j
     mom = p_e[..., None] * e
     if model.mass_flux:
-        u_bar = 0.5 * jnp.sum((v_i + v_j) * e, axis=-1)
+        u_bar = 0.5 * dot(v_i + v_j, e)
         rho_e = eos.density(p_e)
         v_mean = 0.5 * (v_l + v_r)
-        v_e = u_e[..., None] * e + v_mean - jnp.sum(v_mean * e, axis=-1, keepdims=True) * e
+        v_e = (u_e - dot(v_mean, e))[..., None] * e + v_mean
         mass_flux = rho_e * (u_e - u_bar)
         mom = mom + mass_flux[..., None] * v_e
-        dmass = -jnp.sum(2.0 * om_ij * mass_flux * f, axis=0)
+        dmass = -slot_sum(2.0 * om_ij * mass_flux * f)
     else:
         dmass = jnp.zeros_like(state.mass)
-    dmv = -jnp.sum((2.0 * om_ij * f)[..., None] * mom, axis=0)
+    dmv = -slot_sum((2.0 * om_ij * f)[..., None] * mom)
     return dmass, dmv
 
 
@@ -140,16 +148,18 @@ def stage_rates(
     (their velocity is the rate of ``state.wall_x``). Returns the rates and the facet
     pressures ``p_k`` (K,), Pa; the force of the fluid on facet ``k`` is ``p_k s_k n_k``.
     """
+    # materialise the first pass before the second (XLA would otherwise fuse and repeat it)
+    fields, relation = jax.lax.optimization_barrier((fields, relation))
     rel, e, f = _pair_geometry(model, state.x, nbr)
     dmass, dmv = _pair_flux(model, state, fields, nbr, rel, e, f)
     w = relation.w
-    u_n = state.v @ facets.n.T  # (N, K)
+    u_n = dot(state.v[:, None, :], facets.n[None, :, :])  # (N, K)
     p_e = wall_pressure(fields.p[:, None], fields.z[:, None], u_n, v_fb[None, :])
     sw = 2.0 * w * facets.s[None, :]
-    domega = state.omega * (
-        jnp.trace(fields.grad_v, axis1=1, axis2=2) + jnp.sum(sw * (v_fb[None, :] - u_n), axis=1)
-    )
-    dmv = dmv - state.omega[:, None] * ((sw * p_e) @ facets.n) + state.mass[:, None] * model.gravity
+    div_v = sum(fields.grad_v[:, a, a] for a in range(state.x.shape[1]))
+    domega = state.omega * (div_v + jnp.sum(sw * (v_fb[None, :] - u_n), axis=1))
+    wall_force = jnp.sum((sw * p_e)[:, :, None] * facets.n[None, :, :], axis=1)
+    dmv = dmv - state.omega[:, None] * wall_force + state.mass[:, None] * model.gravity
     p_k = jnp.sum(2.0 * state.omega[:, None] * w * p_e, axis=0)
     wall_v = v_fb[pressure_facets, None] * facets.n[pressure_facets]
     return Rates(x=state.v, mv=dmv, omega=domega, mass=dmass, wall_x=wall_v), p_k

@@ -31,14 +31,12 @@ from jax import Array
 
 from .kernel import WendlandC2
 from .state import WallFacets
+from .vec import dot, norm
 
 
 def facet_distance(x: Array, facets: WallFacets) -> Array:
     """Distance (m) of each particle to each facet centre, shape (N, K), NaN-safe."""
-    d = x[:, None, :] - facets.x[None, :, :]
-    sq = jnp.sum(d * d, axis=-1)
-    safe = jnp.where(sq > 0.0, sq, 1.0)
-    return jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
+    return norm(x[:, None, :] - facets.x[None, :, :])
 
 
 class AbstractWallWeight(eqx.Module):
@@ -61,7 +59,7 @@ class LatticeWallWeight(AbstractWallWeight):
         wk = kernel.w(r, h)  # (N, K)
         total = jnp.sum(wk * facets.s[None, :], axis=1, keepdims=True)
         share = wk / jnp.where(total > 0.0, total, 1.0)
-        normal_deficit = -jnp.einsum("id,kd->ik", deficit, facets.n)
+        normal_deficit = -dot(deficit[:, None, :], facets.n[None, :, :])
         return jnp.maximum(normal_deficit, 0.0) * share
 
 
@@ -86,7 +84,7 @@ def wall_relation(w: Array, omega: Array, p: Array, z: Array, v: Array, facets: 
 
     Shapes: ``w`` (N, K), ``omega, p, z`` (N,), ``v`` (N, d).
     """
-    u_n = v @ facets.n.T  # (N, K): v_i . n_k
+    u_n = dot(v[:, None, :], facets.n[None, :, :])  # (N, K): v_i . n_k
     two_w = 2.0 * omega[:, None] * w
     k_fc = jnp.sum(two_w * z[:, None], axis=0)
     g_f = jnp.sum(two_w * (p[:, None] + z[:, None] * u_n), axis=0)

@@ -18,7 +18,8 @@ import numpy as np
 
 from .. import fluid as fl
 from .. import solid as so
-from ..coupling import MGC, CoupledModel, FluidWalls, InterfaceMap, SameStep
+from ..coupling import MGC, CoupledModel, InterfaceMap, SameStep
+from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
 from .params import Precision, group, param, require_positive
 
@@ -281,3 +282,65 @@ def build(p: Shock1DParams):
     zeros = jnp.zeros((s.elements + 1, 1), dt)
     solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
     return model, scheme(p), fluid0, solid0
+
+
+# --- what a run of this scene reports -------------------------------------------------
+
+
+def monitors(records: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Monitored series (/series/): interface pressure (Pa), velocity (m/s), displacement (m)."""
+    return {
+        "interface_pressure": records["p_interface"][:, 0],
+        "interface_velocity": records["v_interface"][:, 0],
+        "interface_displacement": records["u_interface"][:, 0],
+    }
+
+
+def snapshot(model: CoupledModel, state) -> dict[str, dict[str, np.ndarray]]:
+    """Particle and node fields: fluid x, v, p, rho; solid X, u, v and element stress."""
+    f = state.fluid
+    rho = f.mass / f.omega
+    bar = model.solid.mesh
+    return {
+        "fluid": {
+            "x": np.asarray(f.x[:, 0]),
+            "v": np.asarray(f.v[:, 0]),
+            "p": np.asarray(model.fluid.eos.pressure(rho)),
+            "rho": np.asarray(rho),
+        },
+        "solid": {
+            "X": np.asarray(bar.X[:, 0]),
+            "u": np.asarray(state.solid.u[:, 0]),
+            "v": np.asarray(state.solid.v[:, 0]),
+            "stress": np.asarray(bar.element_stress(state.solid.u)),
+        },
+    }
+
+
+def reference_series(p: Shock1DParams, t: np.ndarray) -> dict[str, np.ndarray]:
+    """The exact solution of the same monitored quantities at times ``t``."""
+    from ..reference.acoustic_1d import interface_history
+
+    pe, ve, ue = interface_history(reference(p), t)
+    return {"interface_pressure": pe, "interface_velocity": ve, "interface_displacement": ue}
+
+
+def errors(p: Shock1DParams, series: dict, ref: dict) -> dict[str, float]:
+    """Errors against the exact solution (t > 0 samples).
+
+    ``displacement_l2``: ``||u - u_ex|| / ||u_ex||``; ``pressure_l1``: ``sum|p - p_ex| / sum|p_ex|``
+    (relative to the level); ``pressure_l1_perturbation``: ``sum|p - p_ex| / sum|p_ex - p_init|``
+    (relative to the perturbation, ~10x larger, the honest one); ``velocity_l1``:
+    ``sum|v - v_ex| / sum|v_ex|``.
+    """
+    s = slice(1, None)
+    u, ue = series["interface_displacement"][s], ref["interface_displacement"][s]
+    pr, pe = series["interface_pressure"][s], ref["interface_pressure"][s]
+    v, ve = series["interface_velocity"][s], ref["interface_velocity"][s]
+    p_init = 0.0 if p.load.kind is LoadKind.HELD else p.load.p0
+    return {
+        "displacement_l2": float(np.linalg.norm(u - ue) / np.linalg.norm(ue)),
+        "pressure_l1": float(np.sum(np.abs(pr - pe)) / np.sum(np.abs(pe))),
+        "pressure_l1_perturbation": float(np.sum(np.abs(pr - pe)) / np.sum(np.abs(pe - p_init))),
+        "velocity_l1": float(np.sum(np.abs(v - ve)) / np.sum(np.abs(ve))),
+    }

@@ -10,7 +10,8 @@ import jax.numpy as jnp
 from jax import Array
 
 from ...solid.state import SolidState
-from ..system import CoupledModel, CoupledState, StepRecord, initial_multiplier, stage_cache
+from ...fluid import rates as fr
+from ..system import CoupledModel, CoupledState, StepRecord, energies, initial_multiplier, stage_cache
 
 
 class AbstractScheme(eqx.Module):
@@ -50,6 +51,21 @@ class AbstractScheme(eqx.Module):
         solid = SolidState(u=solid.u, v=solid.v, a=model.solid.accel(solid.u, f))
         dtype = solid.u.dtype
         return CoupledState(fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache)
+
+    def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
+        """The record of the state itself (no step taken): works and impulses zero."""
+        itf = model.interface
+        fk, fi, sk, ss, sa = energies(model, st.fluid, st.solid, self.dt_s)
+        zero = jnp.zeros_like(sa)
+        zd = jnp.zeros(st.fluid.x.shape[1], dtype=sa.dtype)
+        p0 = initial_multiplier(model, st.cache, st.solid)
+        return StepRecord(
+            t=st.t, p_interface=p0, v_interface=itf.B(st.solid.v), u_interface=itf.B(st.solid.u), lam=p0,
+            fluid_kinetic=fk, fluid_internal=fi, solid_kinetic=sk, solid_strain=ss, solid_algorithmic=sa,
+            solid_rebase=zero, work_fluid=zero, work_solid=zero, work_walls=zero,
+            fluid_momentum=model.section * fr.momentum(st.fluid), wall_impulse=zd,
+            interface_impulse_fluid=zd, interface_impulse_solid=zd,
+        )
 
     @abc.abstractmethod
     def step(self, model: CoupledModel, aux, state: CoupledState) -> tuple[CoupledState, StepRecord]:

@@ -1,0 +1,87 @@
+"""The fluid's boundary: its own walls (rigid and pressure-prescribed facets), facets given
+by someone else (the coupling's interface, first in the order), and the RK2 mid-point stepper
+of a fluid whose walls are all its own.
+
+Facets are ordered ``[given | rigid | pressure]``.
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax.numpy as jnp
+from jax import Array
+
+from . import rates as fr
+from .model import SPHALE
+from .neighbours import Neighbours
+from .state import FluidState, WallFacets, concat_facets
+from .walls import WallRelation
+
+
+class FluidWalls(eqx.Module):
+    """Walls owned by the fluid: rigid facets (``v_fb = 0``) and pressure facets.
+
+    A pressure facet holds the pressure ``p`` (Pa) on the fluid; its normal velocity follows
+    from the facet relation, ``v_fb = (g - p)/K``, and its position (``FluidState.wall_x``)
+    moves with it (a massless piston).
+    """
+
+    rigid: WallFacets
+    pressure_n: Array  # (P, d)
+    pressure_s: Array  # (P,)
+    pressure_p: Array  # (P,) Pa
+
+    @property
+    def n_pressure(self) -> int:
+        return self.pressure_n.shape[0]
+
+    def slices(self, n_given: int = 0) -> tuple[slice, slice, slice]:
+        """Index ranges of the given, rigid and pressure facets."""
+        nr, npr = self.rigid.count, self.n_pressure
+        return slice(0, n_given), slice(n_given, n_given + nr), slice(n_given + nr, n_given + nr + npr)
+
+
+class StageCache(eqx.Module):
+    """Fluid quantities of one stage that do not depend on the wall velocity."""
+
+    facets: WallFacets
+    fields: fr.ParticleFields
+    relation: WallRelation
+
+
+def assemble_facets(given: WallFacets, walls: FluidWalls, state: FluidState) -> WallFacets:
+    """All facets the fluid sees, ``[given | rigid | pressure]``."""
+    return concat_facets(given, walls.rigid, WallFacets(x=state.wall_x, n=walls.pressure_n, s=walls.pressure_s))
+
+
+def facet_velocities(walls: FluidWalls, relation: WallRelation, v_given: Array) -> Array:
+    """All facet normal velocities (m/s): given ones, rigid zero, pressure from eq. (3)."""
+    _, rig, prs = walls.slices(v_given.shape[0])
+    v_p = relation.velocity(walls.pressure_p)[prs] if walls.n_pressure else v_given[:0]
+    zeros = jnp.zeros(rig.stop - rig.start, dtype=v_given.dtype)
+    return jnp.concatenate([v_given, zeros, jnp.reshape(v_p, (-1,))])
+
+
+def no_facets(d: int, dtype) -> WallFacets:
+    """An empty facet group in ``d`` dimensions."""
+    return WallFacets(x=jnp.zeros((0, d), dtype), n=jnp.zeros((0, d), dtype), s=jnp.zeros(0, dtype))
+
+
+def stage(model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState) -> StageCache:
+    """Fields and facet relation of a fluid bounded by its own walls only."""
+    facets = assemble_facets(no_facets(state.x.shape[1], state.x.dtype), walls, state)
+    fields = fr.particle_fields(model, state, nbr)
+    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model, state, fields, facets))
+
+
+def rk2_step(model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, dt) -> FluidState:
+    """One RK2 mid-point step ``Y^{n+1} = Y^n + dt F(Y^n + dt/2 F(Y^n))`` with own walls only."""
+    _, _, prs = walls.slices(0)
+
+    def f(y):
+        c = stage(model, nbr, walls, y)
+        v_fb = facet_velocities(walls, c.relation, jnp.zeros(0, y.x.dtype))
+        return fr.stage_rates(model, y, nbr, c.fields, c.facets, c.relation, v_fb, prs)[0]
+
+    half = fr.advance(state, f(state), 0.5 * dt)
+    return fr.advance(state, f(half), dt)

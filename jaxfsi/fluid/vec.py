@@ -1,0 +1,40 @@
+"""Small-vector helpers over a trailing space axis of length ``d`` (1 or 2), unrolled.
+
+XLA on CPU turns a reduction over a trailing axis of length 1 or 2 inside a fusion into a
+slow loop (measured: 10x the cost of the whole pair pass in 1-D); summing the components
+explicitly keeps everything element-wise.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+from jax import Array
+
+
+def dot(a: Array, b: Array) -> Array:
+    """``sum_k a[..., k] b[..., k]`` (broadcasting)."""
+    d = max(a.shape[-1], b.shape[-1])
+    out = a[..., 0] * b[..., 0]
+    for k in range(1, d):
+        out = out + a[..., k] * b[..., k]
+    return out
+
+
+def norm(a: Array) -> Array:
+    """NaN-safe Euclidean norm over the last axis (zero, with a zero gradient, at 0)."""
+    sq = dot(a, a)
+    safe = jnp.where(sq > 0.0, sq, 1.0)
+    return jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
+
+
+def matvec(m: Array, v: Array) -> Array:
+    """``m[..., a, b] v[..., b]`` (broadcasting), shape ``(..., d)``."""
+    return jnp.stack([dot(m[..., a, :], v) for a in range(m.shape[-2])], axis=-1)
+
+
+def slot_sum(a: Array) -> Array:
+    """Sum over the leading (neighbour-slot) axis, unrolled into element-wise adds."""
+    out = a[0]
+    for s in range(1, a.shape[0]):
+        out = out + a[s]
+    return out

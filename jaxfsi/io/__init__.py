@@ -1,0 +1,1 @@
+"""Host-side input/output: HDF5 run files, plots, progress bars."""
