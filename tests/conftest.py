@@ -1,0 +1,34 @@
+"""Tests run in float64 with strict dtype promotion off (the library follows input dtypes)."""
+
+import dataclasses
+
+import jax
+import pytest
+
+jax.config.update("jax_enable_x64", True)
+
+
+@pytest.fixture
+def small_params():
+    """A cheap shock-1d configuration: 200 particles, 20 elements, to 2 ms."""
+    from jaxfsi.scenes import shock_1d as sc
+
+    p = sc.Shock1DParams()
+    return dataclasses.replace(
+        p,
+        fluid=dataclasses.replace(p.fluid, particles=200),
+        solid=dataclasses.replace(p.solid, elements=20),
+        snapshots=4,
+    )
+
+
+def run_records(params, steps=None):
+    """Build and run a shock-1d configuration; returns (records, model, scheme)."""
+    from jaxfsi.scenes import shock_1d as sc
+    from jaxfsi.scenes.registry import get
+    from jaxfsi.simulate import simulate
+
+    model, scheme, f0, s0 = sc.build(params)
+    n = steps or get(sc.NAME).steps(params, scheme)
+    out = simulate(model, scheme, f0, s0, n, progress=False)
+    return out.records, model, scheme
