@@ -1,7 +1,7 @@
 """Neighbour lists in the slot-major layout ``(S, N)``: slot ``s`` of particle ``i`` holds a
 neighbour index ``idx[s, i]`` and a validity flag ``mask[s, i]``.
 
-Each field is gathered from its own 1-D array and reduced over the slot axis (the layout that
+The pair passes loop over the slots, gathering each field from its own array (the layout
 the performance notes measured fastest on CPU). In 1-D the particles keep their order, so a
 fixed index stencil is exact as long as the support stays within the stencil.
 """

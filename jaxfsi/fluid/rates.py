@@ -22,7 +22,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from .model import SPHALE
-from .vec import dot, matvec, norm, slot_sum
+from .vec import dot, matvec, norm
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
@@ -50,25 +50,25 @@ class Rates(eqx.Module):
     wall_x: Array  # (P, d) velocity of the pressure facets, m/s
 
 
-def gather(nbr: Neighbours, *fields: Array) -> tuple[Array, ...]:
-    """Neighbour values ``field[idx]`` (S, N, ...) of each field, gathered once.
-
-    The optimisation barriers keep XLA from fusing the fields' producers into the gather
-    (which recomputes a field once per slot) and the gather into each of its consumers;
-    both made the flux pass several times slower on CPU.
-    """
-    fields = jax.lax.optimization_barrier(fields)
-    return jax.lax.optimization_barrier(tuple(f[nbr.idx] for f in fields))
-
-
-def _pair_geometry(model: SPHALE, x: Array, nbr: Neighbours):
-    """``rel = x_j - x_i`` (S, N, d), ``e_ij`` (S, N, d), ``F = e_ij . grad_i W_ij`` (S, N) >= 0."""
-    (x_j,) = gather(nbr, x)
-    rel = x_j - x[None, :, :]
+def _slot_pair(model: SPHALE, x: Array, nbr: Neighbours, s):
+    """Pair geometry of neighbour slot ``s``: ``j`` (N,), ``rel = x_j - x_i`` (N, d),
+    ``e_ij`` (N, d) and ``F = e_ij . grad_i W_ij`` (N,) >= 0 (zero where the slot is empty)."""
+    j = nbr.idx[s]
+    rel = x[j] - x
     r = norm(rel)
-    e = rel / jnp.where(r > 0.0, r, 1.0)[..., None]
-    f = jnp.where(nbr.mask, -model.kernel.dw(r, model.h) / model.beta, 0.0)
-    return rel, e, f
+    e = rel / jnp.where(r > 0.0, r, 1.0)[:, None]
+    f = jnp.where(nbr.mask[s], -model.kernel.dw(r, model.h) / model.beta, 0.0)
+    return j, rel, e, f
+
+
+def _over_slots(nbr: Neighbours, body, init):
+    """Accumulate ``body(s, acc)`` over the neighbour slots.
+
+    A loop over slots keeps every temporary at (N,) and lets XLA fuse one slot's whole pair
+    physics; the vectorised (S, N) form was 2x slower in 1-D (XLA duplicated the face
+    reconstruction into each consumer) and falls out of cache in 2-D (performance notes).
+    """
+    return jax.lax.fori_loop(0, nbr.slots, body, init)
 
 
 def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> ParticleFields:
@@ -76,14 +76,19 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     rho = state.rho
     p = model.eos.pressure(rho)
     z = rho * model.eos.sound_speed(rho)
-    rel, e, f = _pair_geometry(model, state.x, nbr)
-    grad_w = f[..., None] * e  # grad_i W_ij = W'(r) (x_i - x_j)/r / beta (points to j), (S, N, d)
-    om_j, rho_j, v_j = gather(nbr, state.omega, rho, state.v)
-    deficit = slot_sum(om_j[..., None] * grad_w)
-    drho = rho_j - rho[None, :]
-    grad_rho = slot_sum((om_j * drho)[..., None] * grad_w)
-    dv = v_j - state.v[None, :, :]  # (S, N, d)
-    grad_v = slot_sum(om_j[..., None, None] * dv[..., :, None] * grad_w[..., None, :])
+    n, d = state.x.shape
+
+    def body(s, acc):
+        deficit, grad_rho, grad_v = acc
+        j, _, e, f = _slot_pair(model, state.x, nbr, s)
+        grad_w = (state.omega[j] * f)[:, None] * e  # omega_j grad_i W_ij (points to j)
+        deficit = deficit + grad_w
+        grad_rho = grad_rho + (rho[j] - rho)[:, None] * grad_w
+        grad_v = grad_v + (state.v[j] - state.v)[:, :, None] * grad_w[:, None, :]
+        return deficit, grad_rho, grad_v
+
+    zeros = jnp.zeros((n, d), dtype=state.x.dtype)
+    deficit, grad_rho, grad_v = _over_slots(nbr, body, (zeros, zeros, jnp.zeros((n, d, d), dtype=state.x.dtype)))
     return ParticleFields(rho=rho, p=p, z=z, grad_rho=grad_rho, grad_v=grad_v, deficit=deficit)
 
 
@@ -96,40 +101,34 @@ def facet_relation(
     return wall_relation(w, state.omega, fields.p, fields.z, state.v, facets)
 
 
-def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, rel, e, f):
-    """Interior fluxes: returns the mass and momentum rates (N,), (N, d)."""
+def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours):
+    """Interior fluxes: the mass and momentum rates (N,), (N, d)."""
     eos, rec = model.eos, model.reconstruction
-    rho_i, v_i = fields.rho[None, :], state.v[None, :, :]
-    if rec.needs_gradients:
-        rho_j, v_j, om_j, g_rho_j, g_v_j = gather(nbr, fields.rho, state.v, state.omega, fields.grad_rho, fields.grad_v)
-        s_rho_i = dot(fields.grad_rho[None, :, :], rel)
-        s_rho_j = dot(g_rho_j, rel)
-        s_v_i = matvec(fields.grad_v[None, :, :, :], rel)
-        s_v_j = matvec(g_v_j, rel)
-    else:
-        rho_j, v_j, om_j = gather(nbr, fields.rho, state.v, state.omega)
-        s_rho_i = s_rho_j = jnp.zeros_like(f)
-        s_v_i = s_v_j = jnp.zeros_like(rel)
-    rho_l, rho_r = rec.faces(rho_i, s_rho_i, rho_j, s_rho_j)
-    v_l, v_r = rec.faces(v_i, s_v_i, v_j, s_v_j)
-    p_l, p_r = eos.pressure(rho_l), eos.pressure(rho_r)
-    z_l, z_r = rho_l * eos.sound_speed(rho_l), rho_r * eos.sound_speed(rho_r)
-    u_l, u_r = dot(v_l, e), dot(v_r, e)
-    u_e, p_e = acoustic(z_l, u_l, p_l, z_r, u_r, p_r)
-    om_ij = state.omega[None, :] * om_j
-    mom = p_e[..., None] * e
-    if model.mass_flux:
-        u_bar = 0.5 * dot(v_i + v_j, e)
-        rho_e = eos.density(p_e)
-        v_mean = 0.5 * (v_l + v_r)
-        v_e = (u_e - dot(v_mean, e))[..., None] * e + v_mean
-        mass_flux = rho_e * (u_e - u_bar)
-        mom = mom + mass_flux[..., None] * v_e
-        dmass = -slot_sum(2.0 * om_ij * mass_flux * f)
-    else:
-        dmass = jnp.zeros_like(state.mass)
-    dmv = -slot_sum((2.0 * om_ij * f)[..., None] * mom)
-    return dmass, dmv
+
+    def body(s, acc):
+        dmass, dmv = acc
+        j, rel, e, f = _slot_pair(model, state.x, nbr, s)
+        v_i, v_j = state.v, state.v[j]
+        if rec.needs_gradients:
+            rho_l, rho_r = rec.faces(fields.rho, dot(fields.grad_rho, rel), fields.rho[j], dot(fields.grad_rho[j], rel))
+            v_l, v_r = rec.faces(v_i, matvec(fields.grad_v, rel), v_j, matvec(fields.grad_v[j], rel))
+        else:
+            rho_l, rho_r, v_l, v_r = fields.rho, fields.rho[j], v_i, v_j
+        p_l, p_r = eos.pressure(rho_l), eos.pressure(rho_r)
+        z_l, z_r = rho_l * eos.sound_speed(rho_l), rho_r * eos.sound_speed(rho_r)
+        u_e, p_e = acoustic(z_l, dot(v_l, e), p_l, z_r, dot(v_r, e), p_r)
+        w2 = 2.0 * state.omega * state.omega[j] * f  # 2 omega_i omega_j F_ij
+        mom = p_e[:, None] * e
+        if model.mass_flux:
+            u_bar = 0.5 * dot(v_i + v_j, e)
+            v_mean = 0.5 * (v_l + v_r)
+            v_e = (u_e - dot(v_mean, e))[:, None] * e + v_mean
+            mass_flux = eos.density(p_e) * (u_e - u_bar)
+            mom = mom + mass_flux[:, None] * v_e
+            dmass = dmass - w2 * mass_flux
+        return dmass, dmv - w2[:, None] * mom
+
+    return _over_slots(nbr, body, (jnp.zeros_like(state.mass), jnp.zeros_like(state.v)))
 
 
 def stage_rates(
@@ -148,10 +147,7 @@ def stage_rates(
     (their velocity is the rate of ``state.wall_x``). Returns the rates and the facet
     pressures ``p_k`` (K,), Pa; the force of the fluid on facet ``k`` is ``p_k s_k n_k``.
     """
-    # materialise the first pass before the second (XLA would otherwise fuse and repeat it)
-    fields, relation = jax.lax.optimization_barrier((fields, relation))
-    rel, e, f = _pair_geometry(model, state.x, nbr)
-    dmass, dmv = _pair_flux(model, state, fields, nbr, rel, e, f)
+    dmass, dmv = _pair_flux(model, state, fields, nbr)
     w = relation.w
     u_n = dot(state.v[:, None, :], facets.n[None, :, :])  # (N, K)
     p_e = wall_pressure(fields.p[:, None], fields.z[:, None], u_n, v_fb[None, :])

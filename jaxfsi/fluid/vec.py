@@ -31,10 +31,3 @@ def matvec(m: Array, v: Array) -> Array:
     """``m[..., a, b] v[..., b]`` (broadcasting), shape ``(..., d)``."""
     return jnp.stack([dot(m[..., a, :], v) for a in range(m.shape[-2])], axis=-1)
 
-
-def slot_sum(a: Array) -> Array:
-    """Sum over the leading (neighbour-slot) axis, unrolled into element-wise adds."""
-    out = a[0]
-    for s in range(1, a.shape[0]):
-        out = out + a[s]
-    return out
