@@ -45,13 +45,15 @@ class CoupledModel(eqx.Module):
 
 
 class CoupledState(eqx.Module):
-    """State carried by the time loop. ``cache`` holds the fluid relation at ``(fluid, solid.u)``."""
+    """State carried by the time loop. ``cache`` holds the fluid relation at ``(fluid, solid.u)``;
+    ``lam`` the interface pressure of the solid's last load (Pa, (K,))."""
 
     fluid: FluidState
     solid: SolidState
     t: Array  # s
     n: Array  # step count (int)
     cache: StageCache
+    lam: Array
 
 
 class StepRecord(eqx.Module):
@@ -113,11 +115,14 @@ def walls_work(model: CoupledModel, facets: WallFacets, p_k: Array, v_fb: Array,
     return dt * model.section * jnp.sum(facets.s[sl] * p_k[sl] * v_fb[sl])
 
 
-def energies(model: CoupledModel, fluid: FluidState, solid: SolidState, dt_s):
-    """Fluid kinetic and internal, solid kinetic, strain and algorithmic energies (J)."""
-    fk, fi = fr.energy(model.fluid, fluid)
-    sk, ss, sa = model.solid.energy(solid, dt_s)
-    return model.section * fk, model.section * fi, sk, ss, sa
+def energies(model: CoupledModel, fluid: FluidState | None, solid: SolidState | None, dt_s):
+    """Fluid kinetic and internal, solid kinetic, strain and algorithmic energies (J); the
+    side passed as ``None`` gives ``None``s."""
+    fk, fi = (None, None) if fluid is None else fr.energy(model.fluid, fluid)
+    sk, ss, sa = (None, None, None) if solid is None else model.solid.energy(solid, dt_s)
+    if fluid is not None:
+        fk, fi = model.section * fk, model.section * fi
+    return fk, fi, sk, ss, sa
 
 
 def initial_multiplier(model: CoupledModel, cache: StageCache, solid: SolidState) -> Array:

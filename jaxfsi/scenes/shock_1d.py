@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import fluid as fl
 from .. import solid as so
-from ..coupling import MGC, CoupledModel, InterfaceMap, SameStep
+from ..coupling import GC, MGC, CoupledModel, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, InterfaceMap, SameStep
 from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
 from .params import Precision, group, param, require_positive
@@ -48,6 +48,18 @@ class WallWeightKind(enum.Enum):
 class SchemeKind(enum.Enum):
     SAME_STEP = "same-step"
     MGC = "mgc"
+    GC = "gc"
+    GC_INTERPOLATED = "gc-interpolated"
+    FLUID_SUBCYCLE = "fluid-subcycle"
+
+
+#: schemes whose solid is the finer side (dt_f = m dt_s)
+SOLID_FINER = (SchemeKind.MGC, SchemeKind.GC, SchemeKind.GC_INTERPOLATED)
+
+
+class WallPredictionKind(enum.Enum):
+    HELD = "held"
+    EXTRAPOLATED = "extrapolated"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -90,7 +102,10 @@ class Shock1DParams:
     dt_f: float | None = param(None, "s", "fluid time step (auto: from the stability limits)")
     dt_s: float | None = param(None, "s", "solid time step (auto: from the stability limits)")
     scheme: SchemeKind = param(SchemeKind.SAME_STEP, "-", "coupling scheme")
-    m: int | None = param(None, "-", "step ratio dt_f/dt_s for mgc (auto: from dt_f and dt_s)")
+    m: int | None = param(None, "-", "step ratio: dt_f/dt_s (mgc, gc) or dt_s/dt_f (fluid-subcycle); auto: from the limits")
+    subcycle_wall: WallPredictionKind = param(
+        WallPredictionKind.HELD, "-", "fluid-subcycle: wall of the macro step's start, or extrapolated (seed eq. 21)"
+    )
     precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
     snapshots: int = param(20, "-", "number of field snapshots written over the run")
 
@@ -112,9 +127,10 @@ def solid_limit(p: Shock1DParams) -> float:
 def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
     """``(dt_f, dt_s, m)`` after validation of the step sizes against the scheme and limits.
 
-    Same-step: ``dt_f = dt_s``, ``m = 1``, by default ``min`` of both sides' ``cfl x limit``.
-    MGC (solid finer, ``dt_f = m dt_s``): ``dt_s`` by default from the solid limit, ``dt_f``
-    from ``m`` or from the fluid limit rounded down to a multiple of ``dt_s``.
+    Same-step: ``dt_f = dt_s``, ``m = 1``, by default the smaller of both sides'
+    ``cfl x limit``. Solid finer (mgc, gc): ``dt_f = m dt_s``; fluid finer (fluid-subcycle):
+    ``dt_s = m dt_f``. Whatever of ``dt_f``, ``dt_s``, ``m`` is not set is derived from the
+    others and the limits; a ratio that is not an integer is an error, never a rounding.
     """
     lf, ls = fluid_limit(p), solid_limit(p)
     for name, v in (("dt_f", p.dt_f), ("dt_s", p.dt_s)):
@@ -122,18 +138,19 @@ def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
             require_positive(name, v)
     if p.m is not None and p.m < 1:
         raise ValueError(f"m must be an integer >= 1 (got {p.m})")
+    auto_f, auto_s = p.fluid.cfl * lf, p.solid.cfl * ls
     if p.scheme is SchemeKind.SAME_STEP:
         if p.m not in (None, 1):
             raise ValueError(f"m must be 1 for scheme=same-step (got {p.m})")
         if p.dt_f is not None and p.dt_s is not None and not math.isclose(p.dt_f, p.dt_s, rel_tol=1e-12):
-            raise ValueError(f"scheme=same-step needs dt_f == dt_s (got {p.dt_f} and {p.dt_s}); use scheme=mgc")
+            raise ValueError(f"scheme=same-step needs dt_f == dt_s (got {p.dt_f} and {p.dt_s}); use scheme=mgc, gc or fluid-subcycle")
         dt = p.dt_f if p.dt_f is not None else p.dt_s
-        if dt is None:
-            dt = min(p.fluid.cfl * lf, p.solid.cfl * ls)
-        dt_f = dt_s = dt
+        dt_f = dt_s = dt if dt is not None else min(auto_f, auto_s)
         m = 1
+    elif p.scheme in SOLID_FINER:
+        dt_f, dt_s, m = _ratio_steps(p.dt_f, p.dt_s, p.m, auto_f, auto_s, "dt_f/dt_s", p.scheme.value)
     else:
-        dt_f, dt_s, m = _mgc_steps(p, p.fluid.cfl * lf, p.solid.cfl * ls)
+        dt_s, dt_f, m = _ratio_steps(p.dt_s, p.dt_f, p.m, auto_s, auto_f, "dt_s/dt_f", p.scheme.value)
     if dt_f > lf * (1 + 1e-12):
         raise ValueError(f"dt_f = {dt_f:.6g} s is above the fluid stability limit {lf:.6g} s (allowed: 0 < dt_f <= {lf:.6g})")
     if dt_s > ls * (1 + 1e-12):
@@ -141,29 +158,29 @@ def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
     return dt_f, dt_s, m
 
 
-def _mgc_steps(p: Shock1DParams, auto_f: float, auto_s: float) -> tuple[float, float, int]:
-    """Solid-finer steps ``dt_f = m dt_s`` from whichever of ``dt_f``, ``dt_s``, ``m`` are set."""
-    if p.dt_f is not None and p.dt_s is not None:
-        ratio = p.dt_f / p.dt_s
-        m = round(ratio)
-        if m < 1 or abs(ratio - m) > 1e-9 * ratio:
-            raise ValueError(f"dt_f/dt_s must be an integer >= 1 for scheme=mgc (got {ratio:.12g})")
-        if p.m is not None and p.m != m:
-            raise ValueError(f"m = {p.m} contradicts dt_f/dt_s = {m}")
-        return p.dt_f, p.dt_f / m, m
-    if p.m is not None:
-        if p.dt_f is not None:
-            return p.dt_f, p.dt_f / p.m, p.m
-        if p.dt_s is not None:
-            return p.m * p.dt_s, p.dt_s, p.m
-        dt_f = min(auto_f, p.m * auto_s)
-        return dt_f, dt_f / p.m, p.m
-    if p.dt_s is not None:
-        m = max(1, int(math.floor(auto_f / p.dt_s)))
-        return m * p.dt_s, p.dt_s, m
-    dt_f = p.dt_f if p.dt_f is not None else auto_f
-    m = max(1, int(math.ceil(dt_f / auto_s - 1e-12)))
-    return dt_f, dt_f / m, m
+def _ratio_steps(coarse, fine, m, auto_coarse: float, auto_fine: float, ratio: str, scheme: str):
+    """``(coarse, fine, m)`` with ``coarse = m fine`` from whichever of them are set."""
+    if coarse is not None and fine is not None:
+        r = coarse / fine
+        k = round(r)
+        if k < 1 or abs(r - k) > 1e-9 * r:
+            raise ValueError(f"{ratio} must be an integer >= 1 for scheme={scheme} (got {r:.12g})")
+        if m is not None and m != k:
+            raise ValueError(f"m = {m} contradicts {ratio} = {k}")
+        return coarse, coarse / k, k
+    if m is not None:
+        if coarse is not None:
+            return coarse, coarse / m, m
+        if fine is not None:
+            return m * fine, fine, m
+        c = min(auto_coarse, m * auto_fine)
+        return c, c / m, m
+    if fine is not None:
+        k = max(1, int(math.floor(auto_coarse / fine * (1 + 1e-12))))
+        return k * fine, fine, k
+    c = coarse if coarse is not None else auto_coarse
+    k = max(1, int(math.ceil(c / auto_fine - 1e-12)))
+    return c, c / k, k
 
 
 def validate(p: Shock1DParams) -> None:
@@ -211,10 +228,19 @@ def reference(p: Shock1DParams) -> Acoustic1D:
 
 
 def scheme(p: Shock1DParams):
+    """The coupling scheme object (a type per scheme, its steps as leaves, ``m`` static)."""
     dt_f, dt_s, m = time_steps(p)
-    if p.scheme is SchemeKind.SAME_STEP:
+    kind = p.scheme
+    if kind is SchemeKind.SAME_STEP:
         return SameStep(dt=dt_f)
-    return MGC(dt=dt_f, m_ratio=m)
+    if kind is SchemeKind.MGC:
+        return MGC(dt=dt_f, m_ratio=m)
+    if kind is SchemeKind.GC:
+        return GC(dt=dt_f, m_ratio=m)
+    if kind is SchemeKind.GC_INTERPOLATED:
+        return GCInterpolated(dt=dt_f, m_ratio=m)
+    wall = ExtrapolatedWall() if p.subcycle_wall is WallPredictionKind.EXTRAPOLATED else HeldWall()
+    return FluidSubcycle(dt=dt_s, m_ratio=m, wall=wall)
 
 
 def build(p: Shock1DParams):

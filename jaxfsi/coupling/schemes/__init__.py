@@ -1,7 +1,10 @@
-"""Coupling schemes as types: same-step (seed), MGC."""
+"""Coupling schemes as types: same-step (seed), MGC, GC (impedance form and the literal
+interpolated reading), fluid sub-cycling."""
 
 from .base import AbstractScheme
+from .gc import GC, GCInterpolated
 from .mgc import MGC
 from .same_step import SameStep
+from .subcycle import ExtrapolatedWall, FluidSubcycle, HeldWall
 
-__all__ = ["MGC", "AbstractScheme", "SameStep"]
+__all__ = ["GC", "MGC", "AbstractScheme", "ExtrapolatedWall", "FluidSubcycle", "GCInterpolated", "HeldWall", "SameStep"]

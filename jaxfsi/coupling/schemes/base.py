@@ -11,7 +11,16 @@ from jax import Array
 
 from ...solid.state import SolidState
 from ...fluid import rates as fr
-from ..system import CoupledModel, CoupledState, StepRecord, energies, initial_multiplier, stage_cache
+from ..system import (
+    CoupledModel,
+    CoupledState,
+    StepRecord,
+    energies,
+    initial_multiplier,
+    stage_cache,
+    wall_impulse,
+    walls_work,
+)
 
 
 class AbstractScheme(eqx.Module):
@@ -50,7 +59,9 @@ class AbstractScheme(eqx.Module):
         f = model.interface.Lp(lam0, solid.u.shape[0])
         solid = SolidState(u=solid.u, v=solid.v, a=model.solid.accel(solid.u, f))
         dtype = solid.u.dtype
-        return CoupledState(fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache)
+        return CoupledState(
+            fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache, lam=lam0
+        )
 
     def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
         """The record of the state itself (no step taken): works and impulses zero."""
@@ -65,6 +76,42 @@ class AbstractScheme(eqx.Module):
             solid_rebase=zero, work_fluid=zero, work_solid=zero, work_walls=zero,
             fluid_momentum=model.section * fr.momentum(st.fluid), wall_impulse=zd,
             interface_impulse_fluid=zd, interface_impulse_solid=zd,
+        )
+
+    def solid_energy(self, model: CoupledModel, solid: SolidState):
+        """Kinetic, strain and algorithmic energy of the solid in this scheme's accounting
+        (docs/theory.md): explicit Newmark's ``E_alg`` unless a scheme says otherwise."""
+        return energies(model, None, solid, self.dt_s)[2:]
+
+    def record(
+        self, model: CoupledModel, old: CoupledState, new: CoupledState, stage, p_h, v_fb_h, dt_f, *,
+        lam, p_end, work_solid, impulse_solid, rebase=None,
+    ) -> StepRecord:
+        """The step's record from what the fluid's corrector stage used (``stage`` cache,
+        facet pressures ``p_h`` and velocities ``v_fb_h`` over ``dt_f``) and the solid's side."""
+        itf = model.interface
+        I, _, _ = model.slices()
+        fk, fi = energies(model, new.fluid, None, self.dt_s)[:2]
+        sk, ss, sa = self.solid_energy(model, new.solid)
+        return StepRecord(
+            t=new.t,
+            p_interface=p_end,
+            v_interface=itf.B(new.solid.v),
+            u_interface=itf.B(new.solid.u),
+            lam=lam,
+            fluid_kinetic=fk,
+            fluid_internal=fi,
+            solid_kinetic=sk,
+            solid_strain=ss,
+            solid_algorithmic=sa,
+            solid_rebase=jnp.zeros_like(sa) if rebase is None else rebase,
+            work_fluid=dt_f * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+            work_solid=work_solid,
+            work_walls=walls_work(model, stage.facets, p_h, v_fb_h, dt_f),
+            fluid_momentum=model.section * fr.momentum(new.fluid),
+            wall_impulse=wall_impulse(model, stage.facets, p_h, dt_f),
+            interface_impulse_fluid=wall_impulse(model, stage.facets, p_h, dt_f, I),
+            interface_impulse_solid=impulse_solid,
         )
 
     @abc.abstractmethod

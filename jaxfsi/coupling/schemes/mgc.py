@@ -33,7 +33,7 @@ from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, StepRecord, energies, fluid_rates, stage_cache, wall_impulse, walls_work
+from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
 from .base import AbstractScheme
 
 
@@ -121,26 +121,9 @@ class MGC(AbstractScheme):
         mass = model.solid.mass()
         a_rebased = model.solid.accel(st.solid.u, f)
         rebase = -(self.dt_s**2) / 8.0 * (jnp.sum(mass * a_rebased**2) - jnp.sum(mass * st.solid.a**2))
-        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1)
-        fk, fi, sk, ss, sa = energies(model, fluid1, solid1, self.dt_s)
-        rec = StepRecord(
-            t=new.t,
-            p_interface=c1.relation.pressure(itf.B(solid1.v))[I],
-            v_interface=itf.B(solid1.v),
-            u_interface=itf.B(solid1.u),
-            lam=lam,
-            fluid_kinetic=fk,
-            fluid_internal=fi,
-            solid_kinetic=sk,
-            solid_strain=ss,
-            solid_algorithmic=sa,
-            solid_rebase=rebase,
-            work_fluid=dt * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
-            work_solid=jnp.sum((solid1.u - st.solid.u) * f),
-            work_walls=walls_work(model, c_half.facets, p_h, v_fb_h, dt),
-            fluid_momentum=model.section * fr.momentum(fluid1),
-            wall_impulse=wall_impulse(model, c_half.facets, p_h, dt),
-            interface_impulse_fluid=wall_impulse(model, c_half.facets, p_h, dt, I),
-            interface_impulse_solid=dt * jnp.sum(f, axis=0),
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1, lam=lam)
+        rec = self.record(
+            model, st, new, c_half, p_h, v_fb_h, dt, lam=lam, p_end=c1.relation.pressure(itf.B(solid1.v))[I],
+            work_solid=jnp.sum((solid1.u - st.solid.u) * f), impulse_solid=dt * jnp.sum(f, axis=0), rebase=rebase,
         )
         return new, rec

@@ -25,7 +25,7 @@ from jax import Array
 from ...fluid import rates as fr
 from ...solid import newmark
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, StepRecord, energies, fluid_rates, stage_cache, wall_impulse, walls_work
+from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
 from .base import AbstractScheme
 
 
@@ -84,26 +84,10 @@ class SameStep(AbstractScheme):
         f0, f1 = itf.Lp(p0[I], n_nodes), itf.Lp(lam1, n_nodes)
         solid1 = newmark.correct(solid, st.solid, s1p, dt, f1)
 
-        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1)
-        fk, fi, sk, ss, sa = energies(model, fluid1, solid1, dt)
-        rec = StepRecord(
-            t=new.t,
-            p_interface=lam1,
-            v_interface=itf.B(solid1.v),
-            u_interface=itf.B(solid1.u),
-            lam=lam_h,
-            fluid_kinetic=fk,
-            fluid_internal=fi,
-            solid_kinetic=sk,
-            solid_strain=ss,
-            solid_algorithmic=sa,
-            solid_rebase=jnp.zeros_like(sa),
-            work_fluid=dt * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1, lam=lam1)
+        rec = self.record(
+            model, st, new, c_half, p_h, v_fb_h, dt, lam=lam_h, p_end=lam1,
             work_solid=jnp.sum((solid1.u - st.solid.u) * 0.5 * (f0 + f1)),
-            work_walls=walls_work(model, c_half.facets, p_h, v_fb_h, dt),
-            fluid_momentum=model.section * fr.momentum(fluid1),
-            wall_impulse=wall_impulse(model, c_half.facets, p_h, dt),
-            interface_impulse_fluid=wall_impulse(model, c_half.facets, p_h, dt, I),
-            interface_impulse_solid=0.5 * dt * jnp.sum(f0 + f1, axis=0),
+            impulse_solid=0.5 * dt * jnp.sum(f0 + f1, axis=0),
         )
         return new, rec

@@ -1,0 +1,156 @@
+"""GC coupling (Gravouil-Combescure; seed §3.1), solid finer: ``dt_f = m dt_s``, the
+interface solved at every solid micro-step.
+
+:class:`GC` is the *impedance* form (physics.md §5, docs/theory.md §5): the fluid's facet
+relation at the corrector stage, ``p = g - K V`` (``K, g`` from ``Y^{n+1/2}`` with the wall
+at ``x^n + dt_f/2 v^n``), is held over the macro step as an impedance for the solid. At each
+micro-step ``j`` the solid solves the same-step operator with ``dt_s``,
+
+    (I + K B (dt_s/2) M^-1 L_p) Lambda^j = g - K B v_free^j,
+
+and updates with ``Lambda^j``; the fluid's corrector then uses the mean micro wall velocity
+``V_bar = (1/m) sum_j B v^j``, for which its facet pressure is exactly the mean of the
+``Lambda^j``. With the solid's energy counted as ``E+ = E_alg + f . (u^{j+1} - u^j)/2``,
+
+    W_s+ - W_f = - dt_s sum_j (B v^j - V_bar)' S K (B v^j - V_bar) <= 0
+
+for every macro step and every ``m`` (zero for ``m = 1``): the interface never injects
+energy, and the impulse is exchanged exactly.
+
+:class:`GCInterpolated` is the literal reading that the notes found to fail, kept to show
+why: the fluid's wall velocity is extrapolated to ``v^{n+1} = 2 v^{n+1/2} - v^n`` from the
+last interface pressure and imposed on the solid, interpolated linearly over the micro-steps;
+the fluid is then given the last micro-step's ``Lambda``. It is an explicit
+Dirichlet-Neumann staggering without the fluid's impedance in the solid's solve.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from ...fluid import rates as fr
+from ...solid import newmark
+from ...solid.state import SolidState
+from ..interface import solve_multiplier
+from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
+from .base import AbstractScheme
+
+
+class GCAux(eqx.Module):
+    C: Array  # (K, K) B (dt_s/2) M^-1 L_p
+
+
+class _SolidFinerBase(AbstractScheme):
+    dt: Array | float
+    m_ratio: int = eqx.field(static=True, default=1)
+
+    def __check_init__(self):
+        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
+            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
+
+    @property
+    def dt_f(self):
+        return self.dt
+
+    @property
+    def dt_s(self):
+        return self.dt / self.m_ratio
+
+    @property
+    def m(self) -> int:
+        return self.m_ratio
+
+    def prepare(self, model: CoupledModel) -> GCAux:
+        solid = model.solid
+        c = 0.5 * self.dt_s
+        return GCAux(C=model.interface.condensed(lambda f: c * solid.free * f / solid.mass(), solid.mesh.X.shape[0]))
+
+    def _predictor(self, model: CoupledModel, st: CoupledState):
+        """Fluid predictor with the wall velocity ``B v^n``; the relation at ``Y^{n+1/2}``."""
+        r0, _, _ = fluid_rates(model, st.fluid, st.cache, model.interface.B(st.solid.v))
+        y_half = fr.advance(st.fluid, r0, 0.5 * self.dt)
+        return y_half, stage_cache(model, y_half, st.solid.u + 0.5 * self.dt * st.solid.v)
+
+
+class GC(_SolidFinerBase):
+    """Impedance GC: fluid step ``dt`` (s), ``m`` solid micro-steps, a solve at each."""
+
+    name: ClassVar[str] = "gc"
+
+    def solid_energy(self, model: CoupledModel, solid: SolidState):
+        """``E+ = E_alg + f . du_next / 2`` with ``du_next = dt_s v + dt_s^2/2 a`` and the load
+        ``f = M a + f_int(u) - f_body`` on the free dofs (docs/theory.md §5)."""
+        sk, ss, sa = super().solid_energy(model, solid)
+        sm, dt = model.solid, self.dt_s
+        f = sm.free * (sm.mass() * solid.a + sm.internal_force(solid.u) - sm.f_body)
+        return sk, ss, sa + 0.5 * jnp.sum(f * (dt * solid.v + 0.5 * dt**2 * solid.a))
+
+    def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
+        itf, solid, dt_s = model.interface, model.solid, self.dt_s
+        n_nodes = st.solid.u.shape[0]
+        I, _, _ = model.slices()
+        y_half, c_half = self._predictor(model, st)
+        K, g = c_half.relation.K[I], c_half.relation.g[I]
+
+        def micro(s, _):
+            pre = newmark.predict(solid, s, dt_s)
+            lam = solve_multiplier(K, g, itf.B(pre.v_free), aux.C)
+            f = itf.Lp(lam, n_nodes)
+            s1 = newmark.correct(solid, s, pre, dt_s, f)
+            V = itf.B(s1.v)
+            return s1, (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * jnp.sum(f, axis=0))
+
+        solid1, (V, lam, w, imp) = jax.lax.scan(micro, st.solid, None, length=self.m_ratio)
+        V_bar = jnp.mean(V, axis=0)
+        r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V_bar)
+        fluid1 = fr.advance(st.fluid, r1, self.dt)
+        c1 = stage_cache(model, fluid1, solid1.u)
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam[-1])
+        rec = self.record(
+            model, st, new, c_half, p_h, v_fb_h, self.dt, lam=jnp.mean(lam, axis=0),
+            p_end=c1.relation.pressure(itf.B(solid1.v))[I], work_solid=jnp.sum(w), impulse_solid=jnp.sum(imp, axis=0),
+        )
+        return new, rec
+
+
+class GCInterpolated(_SolidFinerBase):
+    """The literal GC reading (unstable or rigid-wall; kept as a counter-example)."""
+
+    name: ClassVar[str] = "gc-interpolated"
+
+    def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
+        itf, solid, dt_s, m = model.interface, model.solid, self.dt_s, self.m_ratio
+        n_nodes = st.solid.u.shape[0]
+        I, _, _ = model.slices()
+        y_half, c_half = self._predictor(model, st)
+        rel = c_half.relation
+        v0 = itf.B(st.solid.v)
+        v_half = (rel.g[I] - st.lam) / rel.K[I]  # fluid wall velocity under the last pressure
+        v_end = 2.0 * v_half - v0
+        C_inv = jnp.linalg.inv(aux.C)
+
+        def micro(s, j):
+            pre = newmark.predict(solid, s, dt_s)
+            target = v0 + (j + 1.0) / m * (v_end - v0)
+            lam = C_inv @ (target - itf.B(pre.v_free))
+            f = itf.Lp(lam, n_nodes)
+            s1 = newmark.correct(solid, s, pre, dt_s, f)
+            return s1, (lam, dt_s * jnp.sum(itf.S * lam * itf.B(s1.v)), dt_s * jnp.sum(f, axis=0))
+
+        solid1, (lam, w, imp) = jax.lax.scan(micro, st.solid, jnp.arange(m, dtype=st.solid.u.dtype))
+        lam_last = lam[-1]
+        V = (rel.g[I] - lam_last) / rel.K[I]  # the fluid is given the last micro-step's pressure
+        r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V)
+        fluid1 = fr.advance(st.fluid, r1, self.dt)
+        c1 = stage_cache(model, fluid1, solid1.u)
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam_last)
+        rec = self.record(
+            model, st, new, c_half, p_h, v_fb_h, self.dt, lam=lam_last,
+            p_end=c1.relation.pressure(itf.B(solid1.v))[I], work_solid=jnp.sum(w), impulse_solid=jnp.sum(imp, axis=0),
+        )
+        return new, rec

@@ -1,0 +1,135 @@
+"""Fluid sub-cycling (seed §3.2), fluid finer: ``dt_s = m dt_f``.
+
+Macro step ``[t^n, t^{n+1}]`` of the solid's step ``dt``: the fluid takes ``m`` RK2
+micro-steps against a wall whose motion is predicted from the macro step's start,
+
+- :class:`HeldWall` (the seed): position ``x^n`` and normal velocity ``B v^n``;
+- :class:`ExtrapolatedWall` (seed eq. 21): ``u(tau) = u^n + tau v^n + tau^2/2 a^n``,
+  ``V(tau) = B (v^n + tau a^n)``;
+
+then the solid takes one explicit Newmark step loaded by the mean of the fluid's corrector
+facet pressures, ``f^{n+1} = L_p p_bar``. No multiplier is solved: the wall is given to the
+fluid, the pressure to the solid. The interface energy is not zero (docs/theory.md §6):
+the fluid's work ``sum_j dt_f S p^{j+1/2} V(tau^{j+1/2})`` and the solid's trapezoidal
+``du . L_p (p_bar^{n-1} + p_bar^n)/2`` differ; it is measured and reported.
+"""
+
+from __future__ import annotations
+
+import abc
+from typing import ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from ...fluid import rates as fr
+from ...solid import newmark
+from ..system import (
+    CoupledModel,
+    CoupledState,
+    StepRecord,
+    energies,
+    fluid_rates,
+    stage_cache,
+    wall_impulse,
+    walls_work,
+)
+from .base import AbstractScheme
+
+
+class AbstractWallPrediction(eqx.Module):
+    @abc.abstractmethod
+    def __call__(self, u, v, a, tau):
+        """Nodal displacement and velocity (n_nodes, d) predicted at ``tau`` (s) after ``t^n``."""
+
+
+class HeldWall(AbstractWallPrediction):
+    """The wall of the macro step's start: position ``u^n``, velocity ``v^n`` (the seed)."""
+
+    def __call__(self, u, v, a, tau):
+        return u, v
+
+
+class ExtrapolatedWall(AbstractWallPrediction):
+    """Seed eq. (21): ``u^n + tau v^n + tau^2/2 a^n`` and ``v^n + tau a^n``."""
+
+    def __call__(self, u, v, a, tau):
+        return u + tau * v + 0.5 * tau**2 * a, v + tau * a
+
+
+class FluidSubcycle(AbstractScheme):
+    """Solid step ``dt`` (s), ``m`` fluid RK2 micro-steps of ``dt/m`` per solid step."""
+
+    dt: Array | float
+    m_ratio: int = eqx.field(static=True, default=1)
+    wall: AbstractWallPrediction = HeldWall()
+    name: ClassVar[str] = "fluid-subcycle"
+
+    def __check_init__(self):
+        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
+            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
+
+    @property
+    def dt_f(self):
+        return self.dt / self.m_ratio
+
+    @property
+    def dt_s(self):
+        return self.dt
+
+    @property
+    def m(self) -> int:
+        return self.m_ratio
+
+    def step(self, model: CoupledModel, aux, st: CoupledState):
+        itf, solid = model.interface, model.solid
+        n_nodes = st.solid.u.shape[0]
+        I, _, _ = model.slices()
+        dt_f = self.dt_f
+        s0 = st.solid
+
+        def wall(tau):
+            return self.wall(s0.u, s0.v, s0.a, tau)
+
+        def micro(carry, j):
+            y, cache = carry
+            tau = j * dt_f
+            _, w0 = wall(tau)
+            r0, _, _ = fluid_rates(model, y, cache, itf.B(w0))
+            y_half = fr.advance(y, r0, 0.5 * dt_f)
+            u_h, v_h = wall(tau + 0.5 * dt_f)
+            c_half = stage_cache(model, y_half, u_h)
+            r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, itf.B(v_h))
+            y1 = fr.advance(y, r1, dt_f)
+            u_1, _ = wall(tau + dt_f)
+            fc = c_half.facets
+            out = {
+                "p": p_h[I],
+                "work_fluid": dt_f * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+                "work_walls": walls_work(model, fc, p_h, v_fb_h, dt_f),
+                "wall_impulse": wall_impulse(model, fc, p_h, dt_f),
+                "interface_impulse_fluid": wall_impulse(model, fc, p_h, dt_f, I),
+            }
+            return (y1, stage_cache(model, y1, u_1)), out
+
+        (fluid1, _), out = jax.lax.scan(micro, (st.fluid, st.cache), jnp.arange(self.m_ratio, dtype=s0.u.dtype))
+        p_bar = jnp.mean(out["p"], axis=0)
+        f0, f1 = itf.Lp(st.lam, n_nodes), itf.Lp(p_bar, n_nodes)
+        solid1 = newmark.step(solid, s0, self.dt, f1)
+        c1 = stage_cache(model, fluid1, solid1.u)
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=p_bar)
+        fk, fi = energies(model, fluid1, None, self.dt_s)[:2]
+        sk, ss, sa = self.solid_energy(model, solid1)
+        rec = StepRecord(
+            t=new.t, p_interface=c1.relation.pressure(itf.B(solid1.v))[I], v_interface=itf.B(solid1.v),
+            u_interface=itf.B(solid1.u), lam=p_bar, fluid_kinetic=fk, fluid_internal=fi, solid_kinetic=sk,
+            solid_strain=ss, solid_algorithmic=sa, solid_rebase=jnp.zeros_like(sa),
+            work_fluid=jnp.sum(out["work_fluid"]), work_solid=jnp.sum((solid1.u - s0.u) * 0.5 * (f0 + f1)),
+            work_walls=jnp.sum(out["work_walls"]), fluid_momentum=model.section * fr.momentum(fluid1),
+            wall_impulse=jnp.sum(out["wall_impulse"], axis=0),
+            interface_impulse_fluid=jnp.sum(out["interface_impulse_fluid"], axis=0),
+            interface_impulse_solid=0.5 * self.dt * jnp.sum(f0 + f1, axis=0),
+        )
+        return new, rec
