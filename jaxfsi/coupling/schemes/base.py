@@ -66,12 +66,12 @@ class AbstractScheme(eqx.Module):
     def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
         """The record of the state itself (no step taken): works and impulses zero."""
         itf = model.interface
-        fk, fi, sk, ss, sa = energies(model, st.fluid, st.solid, self.dt_s)
+        fk, fi = energies(model, st.fluid, None, self.dt_s)[:2]
+        sk, ss, sa = self.solid_energy(model, st.solid)
         zero = jnp.zeros_like(sa)
         zd = jnp.zeros(st.fluid.x.shape[1], dtype=sa.dtype)
-        p0 = initial_multiplier(model, st.cache, st.solid)
         return StepRecord(
-            t=st.t, p_interface=p0, v_interface=itf.B(st.solid.v), u_interface=itf.B(st.solid.u), lam=p0,
+            t=st.t, p_interface=st.lam, v_interface=itf.B(st.solid.v), u_interface=itf.B(st.solid.u), lam=st.lam,
             fluid_kinetic=fk, fluid_internal=fi, solid_kinetic=sk, solid_strain=ss, solid_algorithmic=sa,
             solid_rebase=zero, work_fluid=zero, work_solid=zero, work_walls=zero,
             fluid_momentum=model.section * fr.momentum(st.fluid), wall_impulse=zd,
