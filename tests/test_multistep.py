@@ -97,7 +97,7 @@ def test_literal_gc_reading_fails():
 def test_fluid_subcycle_accuracy_and_interface_energy(wall):
     """Fluid finer (dt_s = m dt_f): within 2 % of the exact displacement at 400/40 with
     m = 4, and the interface energy falls when the solid step is refined at fixed m
-    (measured order in docs/theory.md §6)."""
+    (docs/theory.md §6)."""
     out = []
     for cfl in (0.8, 0.4):
         p = dataclasses.replace(

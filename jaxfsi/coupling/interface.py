@@ -69,4 +69,7 @@ def solve_multiplier(K: Array, g: Array, v_free: Array, C: Array) -> Array:
     solved with ``jnp.linalg.solve`` (K x K). Shapes: ``K, g, v_free`` (K,), ``C`` (K, K).
     """
     A = jnp.eye(K.shape[0], dtype=C.dtype) + K[:, None] * C
-    return jnp.linalg.solve(A, g - K * v_free)
+    rhs = g - K * v_free
+    if K.shape[0] == 1:  # one facet (1-D): the same solve without a LAPACK call per micro-step
+        return rhs / A[0]
+    return jnp.linalg.solve(A, rhs)

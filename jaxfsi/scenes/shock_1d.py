@@ -26,7 +26,7 @@ from .params import Precision, group, param, require_positive
 NAME = "shock-1d"
 
 #: Fluid stability limit ``dt_f <= FLUID_CFL_LIMIT * h / max_i(c_i + |v_i|)`` of RK2 with the
-#: acoustic Riemann fluxes (measured: see docs/theory.md §6 and tests/test_stability.py).
+#: acoustic Riemann fluxes (measured: docs/theory.md §1.6).
 FLUID_CFL_LIMIT = 1.0
 
 

@@ -37,8 +37,10 @@ class SolidModel(eqx.Module):
         return self.mesh.lumped_mass()
 
     def internal_force(self, u: Array) -> Array:
-        """``f_int = dPsi/du`` (n_nodes, d), N."""
-        return jax.grad(self.mesh.stored_energy)(u)
+        """``f_int = dPsi/du`` (n_nodes, d), N: the mesh's closed form if it has one, else
+        ``jax.grad`` of its stored energy."""
+        closed = getattr(self.mesh, "internal_force", None)
+        return closed(u) if closed is not None else jax.grad(self.mesh.stored_energy)(u)
 
     def accel(self, u: Array, f_ext: Array) -> Array:
         """``M^-1 (f_ext + f_body - f_int(u))`` on the free dofs."""

@@ -1,0 +1,121 @@
+"""Speed against error for every coupling scheme on shock-1d (float64).
+
+Solid-finer case: 200 particles, a 1000-element bar (limit 2e-7 s, 25x below the fluid's),
+every run with dt_s = 9e-8 s; same-step (dt_f = dt_s) against MGC and GC with
+dt_f = m dt_s, m in {2, 5, 10, 20, 50}.
+Fluid-finer case: 1000 particles, a 10-element bar (limit 2e-5 s, 20x above the fluid's),
+every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held and extrapolated
+wall) with dt_s = m dt_f, m in {2, 5, 10, 20}.
+
+Wall time: median of 3 runs after compilation (compile time reported apart). Error: the
+interface displacement against the exact solution (relative L2).
+
+    python benchmarks/speed_vs_error_1d.py [--repeats 3]
+
+Writes benchmarks/results/speed_vs_error_1d.json and speed_vs_error_1d.png.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import statistics
+import time
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+
+import numpy as np  # noqa: E402
+
+from _common import RESULTS, write  # noqa: E402
+from jaxfsi.scenes import shock_1d as sc  # noqa: E402
+from jaxfsi.scenes.registry import get  # noqa: E402
+from jaxfsi.simulate import _compiled_chunk  # noqa: E402
+
+
+def timed(p, repeats):
+    model, scheme, f0, s0 = sc.build(p)
+    steps = get(sc.NAME).steps(p, scheme)
+    aux = jax.jit(scheme.prepare)(model)
+    st = jax.jit(scheme.init)(model, f0, s0)
+    t0 = time.perf_counter()
+    run = _compiled_chunk(model, scheme, aux, st, steps)
+    compile_s = time.perf_counter() - t0
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, rec = run(model, scheme, aux, st)
+        jax.block_until_ready(rec)
+        times.append(time.perf_counter() - t0)
+    r = {k: np.asarray(getattr(rec, k)) for k in ("t", "p_interface", "v_interface", "u_interface")}
+    errs = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))
+    iface = float(np.sum(np.asarray(rec.work_solid) - np.asarray(rec.work_fluid)))
+    return {
+        "scheme": scheme.name + ("" if getattr(scheme, "wall", None) is None else f" ({type(scheme.wall).__name__})"),
+        "m": scheme.m, "dt_f": float(scheme.dt_f), "dt_s": float(scheme.dt_s), "macro_steps": steps,
+        "compile_time_s": compile_s, "run_times_s": times, "wall_time_s": statistics.median(times),
+        "displacement_l2": errs["displacement_l2"], "pressure_l1": errs["pressure_l1"],
+        "interface_energy_J": iface,
+    }
+
+
+def case(particles, elements, **kw):
+    p = sc.Shock1DParams(snapshots=0)
+    return dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, particles=particles),
+                               solid=dataclasses.replace(p.solid, elements=elements), **kw)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=3)
+    args = ap.parse_args()
+    rows = {"solid_finer": [], "fluid_finer": []}
+    dt_s = 9e-8
+    rows["solid_finer"].append(timed(case(200, 1000, dt_f=dt_s, dt_s=dt_s), args.repeats))
+    for kind in (sc.SchemeKind.MGC, sc.SchemeKind.GC):
+        for m in (2, 5, 10, 20, 50):
+            rows["solid_finer"].append(timed(case(200, 1000, scheme=kind, dt_s=dt_s, m=m), args.repeats))
+            print(rows["solid_finer"][-1]["scheme"], m, rows["solid_finer"][-1]["wall_time_s"])
+    dt_f = 5e-7
+    rows["fluid_finer"].append(timed(case(1000, 10, dt_f=dt_f, dt_s=dt_f), args.repeats))
+    for wall in (sc.WallPredictionKind.HELD, sc.WallPredictionKind.EXTRAPOLATED):
+        for m in (2, 5, 10, 20):
+            rows["fluid_finer"].append(timed(case(1000, 10, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m,
+                                                  subcycle_wall=wall), args.repeats))
+            print(rows["fluid_finer"][-1]["scheme"], m, rows["fluid_finer"][-1]["wall_time_s"])
+    for name, rs in rows.items():
+        base = rs[0]
+        for r in rs:
+            r["speedup_vs_same_step"] = base["wall_time_s"] / r["wall_time_s"]
+            r["speedup_over_m"] = r["speedup_vs_same_step"] / r["m"]
+            r["error_ratio_vs_same_step"] = r["displacement_l2"] / base["displacement_l2"]
+        print(name)
+        for r in rs:
+            print(f"  {r['scheme']:32s} m={r['m']:3d} {r['wall_time_s']:8.3f} s  speed-up {r['speedup_vs_same_step']:6.2f}"
+                  f" ({r['speedup_over_m']:.2f} m)  u err {100 * r['displacement_l2']:.3f} %  iface {r['interface_energy_J']:.3g} J")
+    write("speed_vs_error_1d", {"cases": rows})
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
+    for ax, (name, rs) in zip(axes, rows.items()):
+        for label in dict.fromkeys(r["scheme"] for r in rs):
+            pts = sorted((r["displacement_l2"], r["wall_time_s"], r["m"]) for r in rs if r["scheme"] == label)
+            e, t, m = zip(*pts)
+            ax.loglog(np.array(e) * 100, t, "o-", label=label)
+            for ei, ti, mi in pts:
+                ax.annotate(f"m={mi}", (ei * 100, ti), fontsize=7, xytext=(3, 3), textcoords="offset points")
+        ax.set_xlabel("interface displacement error vs exact (%)")
+        ax.set_ylabel("wall time (s, median of 3)")
+        ax.set_title(name.replace("_", " "))
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(RESULTS / "speed_vs_error_1d.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
