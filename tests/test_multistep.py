@@ -93,7 +93,7 @@ def test_literal_gc_reading_fails():
     assert err.value.t < 2e-4
 
 
-@pytest.mark.parametrize("wall", [sc.WallPredictionKind.HELD, sc.WallPredictionKind.EXTRAPOLATED])
+@pytest.mark.parametrize("wall", list(sc.WallPredictionKind))
 def test_fluid_subcycle_accuracy_and_interface_energy(wall):
     """Fluid finer (dt_s = m dt_f): within 2 % of the exact displacement at 400/40 with
     m = 4, and the interface energy falls when the solid step is refined at fixed m
@@ -110,7 +110,9 @@ def test_fluid_subcycle_accuracy_and_interface_energy(wall):
         errs = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))
         out.append((abs(e["interface_cumulative"][-1]) / e["total"][0], errs["displacement_l2"]))
     assert out[0][1] < 0.02 and out[1][1] < 0.02
-    assert out[1][0] < 0.7 * out[0][0]
+    if wall is not sc.WallPredictionKind.IMPEDANCE:  # its lag term is first order in dt_s
+        assert out[1][0] < 0.7 * out[0][0]
+    assert out[1][0] < 1e-3
 
 
 def test_cli_scheme_settings_go_to_the_file(tmp_path):
@@ -124,3 +126,21 @@ def test_cli_scheme_settings_go_to_the_file(tmp_path):
 
     with h5py.File(tmp_path / "run.h5") as f:
         assert f.attrs["scheme"] == "mgc" and f.attrs["m"] == 5 and f.attrs["dt_s"] == pytest.approx(5e-7)
+
+
+def test_fluid_subcycle_on_a_light_bar():
+    """A soft bar (E = 1e8 Pa, Z_s/Z_f = 0.35, its limit 25x the fluid's) at m = 20 over
+    1 ms: the seed's explicit staggering (held wall) injects > 10 % of the energy (measured
+    24 %); the extrapolated wall 7 %; with the solid stepped first against the fluid's
+    impedance < 5 % (measured 2.8 %) and the displacement error is 3.5x smaller."""
+    res = {}
+    for wall in sc.WallPredictionKind:
+        p = small(scheme=sc.SchemeKind.FLUID_SUBCYCLE, m=20, t_end=1e-3, subcycle_wall=wall)
+        p = dataclasses.replace(p, solid=dataclasses.replace(p.solid, E=1e8))
+        r, _, _ = run_records(p)
+        e = energy_series(r)
+        err = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))["displacement_l2"]
+        res[wall] = ((e["total"].max() - e["total"][0]) / e["total"][0], err)
+    assert res[sc.WallPredictionKind.HELD][0] > 0.1
+    assert res[sc.WallPredictionKind.IMPEDANCE][0] < 0.05
+    assert res[sc.WallPredictionKind.IMPEDANCE][1] < res[sc.WallPredictionKind.HELD][1] / 2

@@ -1,7 +1,7 @@
 """Coupling of the fluid and the solid through wall facets and an interface multiplier."""
 
 from .interface import InterfaceMap, solve_multiplier
-from .schemes import GC, MGC, AbstractScheme, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, SameStep
+from .schemes import GC, MGC, AbstractScheme, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, ImpedanceWall, SameStep
 from .system import CoupledModel, CoupledState, StepRecord
 
 __all__ = [
@@ -11,6 +11,7 @@ __all__ = [
     "FluidSubcycle",
     "GCInterpolated",
     "HeldWall",
+    "ImpedanceWall",
     "AbstractScheme",
     "CoupledModel",
     "CoupledState",

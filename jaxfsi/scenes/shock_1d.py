@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import fluid as fl
 from .. import solid as so
-from ..coupling import GC, MGC, CoupledModel, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, InterfaceMap, SameStep
+from ..coupling import GC, MGC, CoupledModel, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, ImpedanceWall, InterfaceMap, SameStep
 from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
 from .params import Precision, group, param, require_positive
@@ -60,6 +60,7 @@ SOLID_FINER = (SchemeKind.MGC, SchemeKind.GC, SchemeKind.GC_INTERPOLATED)
 class WallPredictionKind(enum.Enum):
     HELD = "held"
     EXTRAPOLATED = "extrapolated"
+    IMPEDANCE = "impedance"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,7 +105,8 @@ class Shock1DParams:
     scheme: SchemeKind = param(SchemeKind.SAME_STEP, "-", "coupling scheme")
     m: int | None = param(None, "-", "step ratio: dt_f/dt_s (mgc, gc) or dt_s/dt_f (fluid-subcycle); auto: from the limits")
     subcycle_wall: WallPredictionKind = param(
-        WallPredictionKind.HELD, "-", "fluid-subcycle: wall of the macro step's start, or extrapolated (seed eq. 21)"
+        WallPredictionKind.HELD, "-",
+        "fluid-subcycle wall: the macro step's start, extrapolated (seed eq. 21), or solid first against the fluid impedance"
     )
     precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
     snapshots: int = param(20, "-", "number of field snapshots written over the run")
@@ -239,7 +241,8 @@ def scheme(p: Shock1DParams):
         return GC(dt=dt_f, m_ratio=m)
     if kind is SchemeKind.GC_INTERPOLATED:
         return GCInterpolated(dt=dt_f, m_ratio=m)
-    wall = ExtrapolatedWall() if p.subcycle_wall is WallPredictionKind.EXTRAPOLATED else HeldWall()
+    wall = {WallPredictionKind.HELD: HeldWall(), WallPredictionKind.EXTRAPOLATED: ExtrapolatedWall(),
+            WallPredictionKind.IMPEDANCE: ImpedanceWall()}[p.subcycle_wall]
     return FluidSubcycle(dt=dt_s, m_ratio=m, wall=wall)
 
 

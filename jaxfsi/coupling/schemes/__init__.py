@@ -5,6 +5,6 @@ from .base import AbstractScheme
 from .gc import GC, GCInterpolated
 from .mgc import MGC
 from .same_step import SameStep
-from .subcycle import ExtrapolatedWall, FluidSubcycle, HeldWall
+from .subcycle import ExtrapolatedWall, FluidSubcycle, HeldWall, ImpedanceWall
 
-__all__ = ["GC", "MGC", "AbstractScheme", "ExtrapolatedWall", "FluidSubcycle", "GCInterpolated", "HeldWall", "SameStep"]
+__all__ = ["GC", "MGC", "AbstractScheme", "ExtrapolatedWall", "FluidSubcycle", "GCInterpolated", "HeldWall", "ImpedanceWall", "SameStep"]

@@ -9,7 +9,9 @@ micro-steps against a wall whose motion is predicted from the macro step's start
 
 then the solid takes one explicit Newmark step loaded by the mean of the fluid's corrector
 facet pressures, ``f^{n+1} = L_p p_bar``. No multiplier is solved: the wall is given to the
-fluid, the pressure to the solid. The interface energy is not zero (docs/theory.md §6):
+fluid, the pressure to the solid. :class:`ImpedanceWall` reverses the order: the solid
+steps first against the fluid's facet relation at ``t^n`` (a multiplier solve), the fluid
+then follows the solid's step. The interface energy is not zero (docs/theory.md §6):
 the fluid's work ``sum_j dt_f S p^{j+1/2} V(tau^{j+1/2})`` and the solid's trapezoidal
 ``du . L_p (p_bar^{n-1} + p_bar^n)/2`` differ; it is measured and reported.
 """
@@ -26,6 +28,7 @@ from jax import Array
 
 from ...fluid import rates as fr
 from ...solid import newmark
+from ..interface import solve_multiplier
 from ..system import (
     CoupledModel,
     CoupledState,
@@ -40,23 +43,50 @@ from .base import AbstractScheme
 
 
 class AbstractWallPrediction(eqx.Module):
+    """How the fluid's micro-steps see the wall over the macro step."""
+
+    solid_first: eqx.AbstractClassVar[bool]
+
     @abc.abstractmethod
-    def __call__(self, u, v, a, tau):
-        """Nodal displacement and velocity (n_nodes, d) predicted at ``tau`` (s) after ``t^n``."""
+    def __call__(self, s0, s1, tau, dt):
+        """Nodal displacement and velocity (n_nodes, d) at ``tau`` (s) after ``t^n``, from the
+        solid state at the macro step's start ``s0`` (and its end ``s1`` if solved first)."""
 
 
 class HeldWall(AbstractWallPrediction):
     """The wall of the macro step's start: position ``u^n``, velocity ``v^n`` (the seed)."""
 
-    def __call__(self, u, v, a, tau):
-        return u, v
+    solid_first: ClassVar[bool] = False
+
+    def __call__(self, s0, s1, tau, dt):
+        return s0.u, s0.v
 
 
 class ExtrapolatedWall(AbstractWallPrediction):
     """Seed eq. (21): ``u^n + tau v^n + tau^2/2 a^n`` and ``v^n + tau a^n``."""
 
-    def __call__(self, u, v, a, tau):
-        return u + tau * v + 0.5 * tau**2 * a, v + tau * a
+    solid_first: ClassVar[bool] = False
+
+    def __call__(self, s0, s1, tau, dt):
+        return s0.u + tau * s0.v + 0.5 * tau**2 * s0.a, s0.v + tau * s0.a
+
+
+class ImpedanceWall(AbstractWallPrediction):
+    """Solid first, against the fluid's impedance: the solid's Newmark step solves the
+    multiplier with the fluid's facet relation at ``t^n`` (``K^n, g^n``; the same-step
+    operator with ``dt_s``), then the fluid sub-cycles with the wall on that step's
+    trajectory, ``u^n + tau v^n + tau^2/2 a^n`` and velocity linear from ``v^n`` to
+    ``v^{n+1}`` (docs/theory.md §6). Not in the seed: it keeps the fluid's impedance in the
+    solid's update, which the explicit staggering lacks (it blows up on a light bar)."""
+
+    solid_first: ClassVar[bool] = True
+
+    def __call__(self, s0, s1, tau, dt):
+        return s0.u + tau * s0.v + 0.5 * tau**2 * s0.a, s0.v + (tau / dt) * (s1.v - s0.v)
+
+
+class SubcycleAux(eqx.Module):
+    C: Array  # (K, K) B (dt_s/2) M^-1 L_p, used by the solid-first impedance variant
 
 
 class FluidSubcycle(AbstractScheme):
@@ -83,15 +113,28 @@ class FluidSubcycle(AbstractScheme):
     def m(self) -> int:
         return self.m_ratio
 
-    def step(self, model: CoupledModel, aux, st: CoupledState):
+    def prepare(self, model: CoupledModel) -> SubcycleAux:
+        solid = model.solid
+        c = 0.5 * self.dt
+        return SubcycleAux(C=model.interface.condensed(lambda f: c * solid.free * f / solid.mass(), solid.mesh.X.shape[0]))
+
+    def step(self, model: CoupledModel, aux: SubcycleAux, st: CoupledState):
         itf, solid = model.interface, model.solid
         n_nodes = st.solid.u.shape[0]
         I, _, _ = model.slices()
         dt_f = self.dt_f
         s0 = st.solid
 
+        if self.wall.solid_first:
+            K, g = st.cache.relation.K[I], st.cache.relation.g[I]
+            pre = newmark.predict(solid, s0, self.dt)
+            lam1 = solve_multiplier(K, g, itf.B(pre.v_free), aux.C)
+            s_end = newmark.correct(solid, s0, pre, self.dt, itf.Lp(lam1, n_nodes))
+        else:
+            s_end = s0
+
         def wall(tau):
-            return self.wall(s0.u, s0.v, s0.a, tau)
+            return self.wall(s0, s_end, tau, self.dt)
 
         def micro(carry, j):
             y, cache = carry
@@ -116,10 +159,14 @@ class FluidSubcycle(AbstractScheme):
 
         (fluid1, _), out = jax.lax.scan(micro, (st.fluid, st.cache), jnp.arange(self.m_ratio, dtype=s0.u.dtype))
         p_bar = jnp.mean(out["p"], axis=0)
-        f0, f1 = itf.Lp(st.lam, n_nodes), itf.Lp(p_bar, n_nodes)
-        solid1 = newmark.step(solid, s0, self.dt, f1)
+        if self.wall.solid_first:
+            lam_s, solid1 = lam1, s_end
+        else:
+            lam_s = p_bar
+            solid1 = newmark.step(solid, s0, self.dt, itf.Lp(p_bar, n_nodes))
+        f0, f1 = itf.Lp(st.lam, n_nodes), itf.Lp(lam_s, n_nodes)
         c1 = stage_cache(model, fluid1, solid1.u)
-        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=p_bar)
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam_s)
         fk, fi = energies(model, fluid1, None, self.dt_s)[:2]
         sk, ss, sa = self.solid_energy(model, solid1)
         rec = StepRecord(
