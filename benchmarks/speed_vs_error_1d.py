@@ -4,8 +4,8 @@ Solid-finer case: 200 particles, a 1000-element bar (limit 2e-7 s, 25x below the
 every run with dt_s = 9e-8 s; same-step (dt_f = dt_s) against MGC and GC with
 dt_f = m dt_s, m in {2, 5, 10, 20, 50}.
 Fluid-finer case: 1000 particles, a 10-element bar (limit 2e-5 s, 20x above the fluid's),
-every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held and extrapolated
-wall) with dt_s = m dt_f, m in {2, 5, 10, 20}.
+every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held, extrapolated and
+impedance wall) with dt_s = m dt_f, m in {2, 5, 10, 20}.
 
 Wall time: median of 3 runs after compilation (compile time reported apart). Error: the
 interface displacement against the exact solution (relative L2).
@@ -56,7 +56,7 @@ def timed(p, repeats):
         "m": scheme.m, "dt_f": float(scheme.dt_f), "dt_s": float(scheme.dt_s), "macro_steps": steps,
         "compile_time_s": compile_s, "run_times_s": times, "wall_time_s": statistics.median(times),
         "displacement_l2": errs["displacement_l2"], "pressure_l1": errs["pressure_l1"],
-        "interface_energy_J": iface,
+        "interface_energy_J": iface, "_t": r["t"], "_u": r["u_interface"][:, 0],
     }
 
 
@@ -79,7 +79,7 @@ def main():
             print(rows["solid_finer"][-1]["scheme"], m, rows["solid_finer"][-1]["wall_time_s"])
     dt_f = 5e-7
     rows["fluid_finer"].append(timed(case(1000, 10, dt_f=dt_f, dt_s=dt_f), args.repeats))
-    for wall in (sc.WallPredictionKind.HELD, sc.WallPredictionKind.EXTRAPOLATED):
+    for wall in sc.WallPredictionKind:
         for m in (2, 5, 10, 20):
             rows["fluid_finer"].append(timed(case(1000, 10, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m,
                                                   subcycle_wall=wall), args.repeats))
@@ -87,13 +87,19 @@ def main():
     for name, rs in rows.items():
         base = rs[0]
         for r in rs:
+            u = np.interp(base["_t"], r["_t"], r["_u"])
+            r["difference_vs_same_step_l2"] = float(np.linalg.norm(u - base["_u"]) / np.linalg.norm(base["_u"]))
             r["speedup_vs_same_step"] = base["wall_time_s"] / r["wall_time_s"]
             r["speedup_over_m"] = r["speedup_vs_same_step"] / r["m"]
             r["error_ratio_vs_same_step"] = r["displacement_l2"] / base["displacement_l2"]
         print(name)
         for r in rs:
             print(f"  {r['scheme']:32s} m={r['m']:3d} {r['wall_time_s']:8.3f} s  speed-up {r['speedup_vs_same_step']:6.2f}"
-                  f" ({r['speedup_over_m']:.2f} m)  u err {100 * r['displacement_l2']:.3f} %  iface {r['interface_energy_J']:.3g} J")
+                  f" ({r['speedup_over_m']:.2f} m)  u err {100 * r['displacement_l2']:.3f} %  vs same-step"
+                  f" {100 * r['difference_vs_same_step_l2']:.3f} %  iface {r['interface_energy_J']:.3g} J")
+    for rs in rows.values():
+        for r in rs:
+            r.pop("_t"), r.pop("_u")
     write("speed_vs_error_1d", {"cases": rows})
     import matplotlib
 

@@ -38,23 +38,25 @@ def plot_series(t: np.ndarray, series: dict, ref: dict | None, path: str | Path,
 
 
 def plot_energy(energy: dict, path: str | Path, title: str = "") -> None:
-    """Energies of both subdomains and their sum (top), the interface energy (bottom)."""
+    """Each side's energy change (top), the total's relative change (middle; with the work on a
+    held end added where there is one), and the cumulative interface energy (bottom)."""
     t = energy["t"] * 1e3
-    fig, (a0, a1) = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    fig, (a0, a1, a2) = plt.subplots(3, 1, figsize=(8, 8.5), sharex=True)
     e0 = energy["total"][0]
-    for name in ("fluid", "solid"):
-        a0.plot(t, energy[name] - (e0 if name == "fluid" else 0.0), label=f"{name}" + (" - E0" if name == "fluid" else ""))
-    a0.plot(t, energy["total"] - e0, "k", lw=1.5, label="total - E0")
+    a0.plot(t, energy["fluid"] - energy["fluid"][0], label="fluid")
+    a0.plot(t, energy["solid"] - energy["solid"][0], label="solid")
+    a0.set_ylabel("energy change (J)")
+    a1.plot(t, (energy["total"] - e0) / abs(e0), "k", lw=1.2, label="total (fluid + solid)")
     if np.any(energy["walls_work_cumulative"] != 0):
-        a0.plot(t, energy["total_closed"] - e0, "k:", label="total + work on held end - E0")
-    a0.set_ylabel("energy (J)")
-    a0.legend(loc="best", fontsize=8)
-    a0.grid(alpha=0.3)
-    a1.plot(t, energy["interface_cumulative"], label="cumulative interface energy W_s - W_f")
-    a1.set_ylabel("interface energy (J)")
-    a1.set_xlabel("t (ms)")
-    a1.legend(loc="best", fontsize=8)
-    a1.grid(alpha=0.3)
+        a1.plot(t, (energy["total_closed"] - e0) / abs(e0), "k:", label="total + work on the held end")
+    a1.axhline(0.0, color="0.6", lw=0.8)
+    a1.set_ylabel("(E - E0) / E0")
+    a2.plot(t, energy["interface_cumulative"], label="cumulative interface energy W_s - W_f")
+    a2.set_ylabel("interface energy (J)")
+    a2.set_xlabel("t (ms)")
+    for a in (a0, a1, a2):
+        a.grid(alpha=0.3)
+        a.legend(loc="best", fontsize=8)
     if title:
         a0.set_title(title)
     fig.tight_layout()
