@@ -21,8 +21,8 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-
 from _common import RESULTS, write  # noqa: E402
+
 from jaxfsi.runner import run_scene  # noqa: E402
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 
@@ -40,14 +40,24 @@ def main():
         for n in levels:
             p = dataclasses.replace(
                 base,
-                fluid=dataclasses.replace(base.fluid, particles=n, reconstruction=sc.ReconstructionKind(args.reconstruction)),
+                fluid=dataclasses.replace(
+                    base.fluid, particles=n, reconstruction=sc.ReconstructionKind(args.reconstruction)
+                ),
                 solid=dataclasses.replace(base.solid, elements=n // 10),
                 load=dataclasses.replace(base.load, p0=p0),
             )
             s = run_scene(sc.NAME, p, out=None, progress=False)
-            rows.append({"particles": n, "elements": n // 10, "dt": s["dt_f"], "steps": s["steps"],
-                         "wall_time_s": s["wall_time_s"], **s["errors"],
-                         "energy_max_relative_increase": s["energy"]["max_relative_increase"]})
+            rows.append(
+                {
+                    "particles": n,
+                    "elements": n // 10,
+                    "dt": s["dt_f"],
+                    "steps": s["steps"],
+                    "wall_time_s": s["wall_time_s"],
+                    **s["errors"],
+                    "energy_max_relative_increase": s["energy"]["max_relative_increase"],
+                }
+            )
             print(p0, rows[-1])
         dx = np.array([1.0 / r["particles"] for r in rows])
         orders = {}

@@ -23,8 +23,8 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-
 from _common import RESULTS, write  # noqa: E402
+
 from jaxfsi.runner import energy_series  # noqa: E402
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 from jaxfsi.scenes.registry import get  # noqa: E402
@@ -35,8 +35,10 @@ SCHEMES = [
     ("mgc", dict(scheme=sc.SchemeKind.MGC)),
     ("gc", dict(scheme=sc.SchemeKind.GC)),
     ("fluid-subcycle held", dict(scheme=sc.SchemeKind.FLUID_SUBCYCLE)),
-    ("fluid-subcycle extrapolated", dict(scheme=sc.SchemeKind.FLUID_SUBCYCLE,
-                                         subcycle_wall=sc.WallPredictionKind.EXTRAPOLATED)),
+    (
+        "fluid-subcycle extrapolated",
+        dict(scheme=sc.SchemeKind.FLUID_SUBCYCLE, subcycle_wall=sc.WallPredictionKind.EXTRAPOLATED),
+    ),
 ]
 
 
@@ -64,7 +66,10 @@ def run(p, keep_series=False):
     half = slice(n // 2, None)
     slope = np.polyfit(e["t"][half], e["total"][half] / e0, 1)[0]
     res = {
-        "m": scheme.m, "dt_f": float(scheme.dt_f), "dt_s": float(scheme.dt_s), "macro_steps": steps,
+        "m": scheme.m,
+        "dt_f": float(scheme.dt_f),
+        "dt_s": float(scheme.dt_s),
+        "macro_steps": steps,
         "wall_time_s": out.wall_time_s,
         "energy_max_relative_rise": float((e["total"].max() - e0) / e0),
         "energy_final_relative_change": float((e["total"][-1] - e0) / e0),
@@ -77,8 +82,11 @@ def run(p, keep_series=False):
         res["errors"] = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))
     if keep_series:
         idx = np.unique(np.linspace(0, n - 1, 3000).astype(int))
-        res["_series"] = {"t": e["t"][idx], "total": e["total"][idx] / e0 - 1.0,
-                          "interface_cumulative": e["interface_cumulative"][idx] / e0}
+        res["_series"] = {
+            "t": e["t"][idx],
+            "total": e["total"][idx] / e0 - 1.0,
+            "interface_cumulative": e["interface_cumulative"][idx] / e0,
+        }
     return res
 
 

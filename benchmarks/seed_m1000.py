@@ -18,8 +18,8 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-
 from _common import write  # noqa: E402
+
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 from jaxfsi.scenes.registry import get  # noqa: E402
 from jaxfsi.simulate import simulate  # noqa: E402
@@ -50,9 +50,14 @@ def main():
         # the displacement on a common 1 us grid for the comparison
         grid = np.linspace(0.0, p.t_end, int(round(p.t_end / 1e-6)) + 1)
         res[label] = {
-            "m": scheme.m, "dt_f": float(scheme.dt_f), "dt_s": float(scheme.dt_s), "steps": out.steps,
+            "m": scheme.m,
+            "dt_f": float(scheme.dt_f),
+            "dt_s": float(scheme.dt_s),
+            "steps": out.steps,
             "fluid_steps": out.steps * (scheme.m if scheme.name == "fluid-subcycle" else 1),
-            "wall_time_s": out.wall_time_s, "compile_time_s": out.compile_time_s, "errors": errs,
+            "wall_time_s": out.wall_time_s,
+            "compile_time_s": out.compile_time_s,
+            "errors": errs,
             "energy_max_relative_increase": float((e.max() - e[0]) / e[0]),
             "interface_cumulative_J": float(np.sum(r["work_solid"] - r["work_fluid"])),
             "_u_grid": np.interp(grid, t, r["u_interface"][:, 0]),

@@ -20,50 +20,46 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import statistics
-import time
 
 import jax
 
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
+from _common import RESULTS, timed_run, write  # noqa: E402
 
-from _common import RESULTS, write  # noqa: E402
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
-from jaxfsi.scenes.registry import get  # noqa: E402
-from jaxfsi.simulate import _compiled_chunk  # noqa: E402
 
 
 def timed(p, repeats):
-    model, scheme, f0, s0 = sc.build(p)
-    steps = get(sc.NAME).steps(p, scheme)
-    aux = jax.jit(scheme.prepare)(model)
-    st = jax.jit(scheme.init)(model, f0, s0)
-    t0 = time.perf_counter()
-    run = _compiled_chunk(model, scheme, aux, st, steps)
-    compile_s = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        _, rec = run(model, scheme, aux, st)
-        jax.block_until_ready(rec)
-        times.append(time.perf_counter() - t0)
-    r = {k: np.asarray(getattr(rec, k)) for k in ("t", "p_interface", "v_interface", "u_interface")}
+    scheme, steps, compile_s, times, r = timed_run(p, repeats)
     errs = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))
-    iface = float(np.sum(np.asarray(rec.work_solid) - np.asarray(rec.work_fluid)))
+    iface = float(np.sum(r["work_solid"] - r["work_fluid"]))
     return {
         "scheme": scheme.name + ("" if getattr(scheme, "wall", None) is None else f" ({type(scheme.wall).__name__})"),
-        "m": scheme.m, "dt_f": float(scheme.dt_f), "dt_s": float(scheme.dt_s), "macro_steps": steps,
-        "compile_time_s": compile_s, "run_times_s": times, "wall_time_s": statistics.median(times),
-        "displacement_l2": errs["displacement_l2"], "pressure_l1": errs["pressure_l1"],
-        "interface_energy_J": iface, "_t": r["t"], "_u": r["u_interface"][:, 0],
+        "m": scheme.m,
+        "dt_f": float(scheme.dt_f),
+        "dt_s": float(scheme.dt_s),
+        "macro_steps": steps,
+        "compile_time_s": compile_s,
+        "run_times_s": times,
+        "wall_time_s": statistics.median(times),
+        "displacement_l2": errs["displacement_l2"],
+        "pressure_l1": errs["pressure_l1"],
+        "interface_energy_J": iface,
+        "_t": r["t"],
+        "_u": r["u_interface"][:, 0],
     }
 
 
 def case(particles, elements, **kw):
     p = sc.Shock1DParams(snapshots=0)
-    return dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, particles=particles),
-                               solid=dataclasses.replace(p.solid, elements=elements), **kw)
+    return dataclasses.replace(
+        p,
+        fluid=dataclasses.replace(p.fluid, particles=particles),
+        solid=dataclasses.replace(p.solid, elements=elements),
+        **kw,
+    )
 
 
 def main():
@@ -81,8 +77,12 @@ def main():
     rows["fluid_finer"].append(timed(case(1000, 10, dt_f=dt_f, dt_s=dt_f), args.repeats))
     for wall in sc.WallPredictionKind:
         for m in (2, 5, 10, 20):
-            rows["fluid_finer"].append(timed(case(1000, 10, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m,
-                                                  subcycle_wall=wall), args.repeats))
+            rows["fluid_finer"].append(
+                timed(
+                    case(1000, 10, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m, subcycle_wall=wall),
+                    args.repeats,
+                )
+            )
             print(rows["fluid_finer"][-1]["scheme"], m, rows["fluid_finer"][-1]["wall_time_s"])
     for name, rs in rows.items():
         base = rs[0]
@@ -94,9 +94,12 @@ def main():
             r["error_ratio_vs_same_step"] = r["displacement_l2"] / base["displacement_l2"]
         print(name)
         for r in rs:
-            print(f"  {r['scheme']:32s} m={r['m']:3d} {r['wall_time_s']:8.3f} s  speed-up {r['speedup_vs_same_step']:6.2f}"
-                  f" ({r['speedup_over_m']:.2f} m)  u err {100 * r['displacement_l2']:.3f} %  vs same-step"
-                  f" {100 * r['difference_vs_same_step_l2']:.3f} %  iface {r['interface_energy_J']:.3g} J")
+            print(
+                f"  {r['scheme']:32s} m={r['m']:3d} {r['wall_time_s']:8.3f} s  "
+                f"speed-up {r['speedup_vs_same_step']:6.2f}"
+                f" ({r['speedup_over_m']:.2f} m)  u err {100 * r['displacement_l2']:.3f} %  vs same-step"
+                f" {100 * r['difference_vs_same_step_l2']:.3f} %  iface {r['interface_energy_J']:.3g} J"
+            )
     for rs in rows.values():
         for r in rs:
             r.pop("_t"), r.pop("_u")

@@ -17,8 +17,14 @@ def _parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run a scene")
     run.add_argument("scene")
-    run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE",
-                     help="override a parameter (repeatable), e.g. --set solid.E=2e11")
+    run.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="override a parameter (repeatable), e.g. --set solid.E=2e11",
+    )
     run.add_argument("--out", default=None, help="output directory (default: runs/SCENE)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
@@ -66,8 +72,10 @@ def main(argv: list[str] | None = None) -> int:
             return _fail(f"{err} (partial results in {out}/run.h5)", 3)
     except ValueError as err:
         return _fail(str(err), 2)
-    brief = {k: summary[k] for k in ("scene", "scheme", "m", "dt_f", "dt_s", "steps", "precision",
-                                      "wall_time_s", "compile_time_s")}
+    brief = {
+        k: summary[k]
+        for k in ("scene", "scheme", "m", "dt_f", "dt_s", "steps", "precision", "wall_time_s", "compile_time_s")
+    }
     print(json.dumps({**brief, "errors": summary["errors"], "energy": summary["energy"]}, indent=2))
     print(f"wrote {out}/run.h5, {out}/summary.json" + ("" if args.no_plots else ", interface.png, energy.png"))
     return 0

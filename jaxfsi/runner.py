@@ -87,8 +87,14 @@ def run_scene(name: str, params, out: str | Path | None = None, progress: bool =
     writer = None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-        attrs = {**flat, **info, "jaxfsi_version": __version__, "jax_version": jax.__version__,
-                 "command": " ".join(sys.argv), "python": platform.python_version()}
+        attrs = {
+            **flat,
+            **info,
+            "jaxfsi_version": __version__,
+            "jax_version": jax.__version__,
+            "command": " ".join(sys.argv),
+            "python": platform.python_version(),
+        }
         writer = RunWriter(out / "run.h5", attrs)
 
     def on_chunk(recs, state):
@@ -112,8 +118,9 @@ def run_scene(name: str, params, out: str | Path | None = None, progress: bool =
         return e
 
     try:
-        result = simulate(model, scheme, fluid0, solid0, steps, chunk=chunk, on_chunk=on_chunk,
-                          progress=progress, label=name)
+        result = simulate(
+            model, scheme, fluid0, solid0, steps, chunk=chunk, on_chunk=on_chunk, progress=progress, label=name
+        )
     except SimulationError:
         if writer is not None:
             writer.close()

@@ -62,7 +62,10 @@ def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: floa
     """Number of valid rows of a chunk; raises :class:`SimulationError` past them."""
     bf, bs = _first_bad(recs, FLUID_FIELDS), _first_bad(recs, SOLID_FIELDS)
     total = (
-        recs["fluid_kinetic"] + recs["fluid_internal"] + recs["solid_kinetic"] + recs["solid_strain"]
+        recs["fluid_kinetic"]
+        + recs["fluid_internal"]
+        + recs["solid_kinetic"]
+        + recs["solid_strain"]
         + recs["solid_algorithmic"]
     )
     big = np.nonzero(np.abs(total) > blow_up * energy_scale)[0]
@@ -74,8 +77,11 @@ def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: floa
     row = min(c[0] for c in candidates)
     subs = sorted({c[1] for c in candidates if c[0] == row})
     where = " and ".join(s for s in subs if s != "energy") or "coupled system"
-    kind = "non-finite values" if any(s != "energy" for s in subs) else (
-        f"energy blow-up (|E| > {blow_up:g} x {energy_scale:.4g} J)")
+    kind = (
+        "non-finite values"
+        if any(s != "energy" for s in subs)
+        else (f"energy blow-up (|E| > {blow_up:g} x {energy_scale:.4g} J)")
+    )
     step = first_step + row
     t = float(recs["t"][row - 1]) if row > 0 else float("nan")
     raise SimulationError(f"{kind} at step {step} in the {where} (last good time t = {t:.6g} s)", step, where, t)

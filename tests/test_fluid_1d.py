@@ -25,12 +25,17 @@ def column(n=200, p0=2e7, wall_weight=None, beta=True, v0=None):
     x = -1.0 + (np.arange(n) + 0.5) * dx
     v = np.zeros(n) if v0 is None else v0(x)
     state = fl.FluidState(
-        x=jnp.asarray(x[:, None]), v=jnp.asarray(v[:, None]), omega=jnp.full(n, dx), mass=jnp.full(n, 1000.0 * dx),
+        x=jnp.asarray(x[:, None]),
+        v=jnp.asarray(v[:, None]),
+        omega=jnp.full(n, dx),
+        mass=jnp.full(n, 1000.0 * dx),
         wall_x=jnp.zeros((0, 1)),
     )
     walls = fl.FluidWalls(
         rigid=fl.WallFacets(x=jnp.asarray([[-1.0], [0.0]]), n=jnp.asarray([[-1.0], [1.0]]), s=jnp.ones(2)),
-        pressure_n=jnp.zeros((0, 1)), pressure_s=jnp.zeros(0), pressure_p=jnp.zeros(0),
+        pressure_n=jnp.zeros((0, 1)),
+        pressure_s=jnp.zeros(0),
+        pressure_p=jnp.zeros(0),
     )
     nbr = fl.stencil_1d(n, fl.stencil_half_width(h_f))
     dt = 0.5 * h_f * dx / 1500.0

@@ -69,7 +69,11 @@ def test_mgc_steps_from_the_limits():
     dt_f, dt_s, m = sc.time_steps(apply_overrides(sc.Shock1DParams(), ["scheme=mgc", "m=5", "dt_f=1e-6"]))
     assert (dt_f, dt_s, m) == (1e-6, 2e-7, 5)
     dt_f, dt_s, m = sc.time_steps(apply_overrides(sc.Shock1DParams(), ["scheme=mgc", "solid.elements=1000"]))
-    assert m == round(dt_f / dt_s) and m >= 2 and dt_s <= sc.solid_limit(sc.Shock1DParams(solid=sc.SolidParams(elements=1000)))
+    assert (
+        m == round(dt_f / dt_s)
+        and m >= 2
+        and dt_s <= sc.solid_limit(sc.Shock1DParams(solid=sc.SolidParams(elements=1000)))
+    )
 
 
 def test_unknown_or_malformed_settings():
@@ -102,8 +106,23 @@ def test_cli_bad_input_exits_2_with_one_line():
 def test_cli_show_lists_every_parameter_with_units():
     res = _cli("show", "shock-1d")
     assert res.returncode == 0
-    for name in ("fluid.rho0", "fluid.c0", "fluid.length", "fluid.particles", "fluid.eos", "solid.rho", "solid.E",
-                 "solid.area", "solid.length", "solid.elements", "load.p0", "load.kind", "t_end", "dt_f", "dt_s"):
+    for name in (
+        "fluid.rho0",
+        "fluid.c0",
+        "fluid.length",
+        "fluid.particles",
+        "fluid.eos",
+        "solid.rho",
+        "solid.E",
+        "solid.area",
+        "solid.length",
+        "solid.elements",
+        "load.p0",
+        "load.kind",
+        "t_end",
+        "dt_f",
+        "dt_s",
+    ):
         assert name in res.stdout
     assert "kg/m^3" in res.stdout and "uniform|held" in res.stdout
 

@@ -22,8 +22,19 @@ def test_run_writes_hdf5_summary_and_plots(small_params, tmp_path):
     for f in ("run.h5", "summary.json", "interface.png", "energy.png"):
         assert (tmp_path / f).stat().st_size > 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    for key in ("scene", "scheme", "m", "dt_f", "dt_s", "steps", "precision", "wall_time_s", "compile_time_s",
-                "parameters", "errors"):
+    for key in (
+        "scene",
+        "scheme",
+        "m",
+        "dt_f",
+        "dt_s",
+        "steps",
+        "precision",
+        "wall_time_s",
+        "compile_time_s",
+        "parameters",
+        "errors",
+    ):
         assert key in summary
     assert summary["precision"] == "float64" and summary["scheme"] == "same-step"
     assert summary["errors"]["displacement_l2"] < 0.015
@@ -36,8 +47,9 @@ def test_run_writes_hdf5_summary_and_plots(small_params, tmp_path):
         assert f["snapshots/t"].shape[0] == 5  # initial + 4
         assert f["snapshots/fluid/p"].shape == (5, 200) and f["snapshots/solid/u"].shape == (5, 21)
         assert f.attrs["solid.E"] == 67.5e9 and f.attrs["load.kind"] == "uniform" and f.attrs["m"] == 1
-        np.testing.assert_allclose(f["energy/interface_cumulative"][:], np.cumsum(f["energy/interface"][:]), rtol=1e-12,
-                                   atol=1e-15)
+        np.testing.assert_allclose(
+            f["energy/interface_cumulative"][:], np.cumsum(f["energy/interface"][:]), rtol=1e-12, atol=1e-15
+        )
 
 
 def test_run_is_reproducible_from_its_file(small_params, tmp_path):
@@ -45,8 +57,7 @@ def test_run_is_reproducible_from_its_file(small_params, tmp_path):
     run_scene(sc.NAME, p, tmp_path / "a", progress=False, plots=False)
     with h5py.File(tmp_path / "a" / "run.h5", "r") as f:
         names = {f.name for f in dataclasses.fields(sc.Shock1DParams)}
-        flat = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()
-                if k.split(".")[0] in names}
+        flat = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items() if k.split(".")[0] in names}
         u_a = f["series/interface_displacement"][:]
     q = unflatten(sc.Shock1DParams, flat)
     assert q.solid == p.solid and q.fluid == p.fluid and q.load == p.load and q.t_end == p.t_end
@@ -61,8 +72,12 @@ def test_blow_up_stops_with_step_and_subdomain_and_keeps_file(small_params, tmp_
     up: the error names the step and the subdomain, and the HDF5 written so far stays readable."""
     monkeypatch.setattr(sc, "FLUID_CFL_LIMIT", 100.0)
     h = sc.smoothing_length(small_params)
-    p = dataclasses.replace(small_params, dt_f=1.8 * h / small_params.fluid.c0, snapshots=40,
-                            fluid=dataclasses.replace(small_params.fluid, reconstruction=sc.ReconstructionKind.FIRST))
+    p = dataclasses.replace(
+        small_params,
+        dt_f=1.8 * h / small_params.fluid.c0,
+        snapshots=40,
+        fluid=dataclasses.replace(small_params.fluid, reconstruction=sc.ReconstructionKind.FIRST),
+    )
     with pytest.raises(SimulationError) as err:
         run_scene(sc.NAME, p, tmp_path, progress=False)
     e = err.value
@@ -92,7 +107,9 @@ def test_jit_equals_no_jit(small_params):
     for x, y in zip(jax.tree.leaves((a, ra)), jax.tree.leaves((b, rb))):
         if np.size(x) == 0:
             continue
-        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-12 * (np.abs(np.asarray(x)).max() + 1e-300))
+        np.testing.assert_allclose(
+            np.asarray(x), np.asarray(y), rtol=1e-12, atol=1e-12 * (np.abs(np.asarray(x)).max() + 1e-300)
+        )
 
 
 def _imports(package: str) -> set[str]:
@@ -109,8 +126,11 @@ def _imports(package: str) -> set[str]:
 
 @pytest.mark.parametrize(
     "package, forbidden",
-    [("fluid", ("solid", "coupling", "scenes")), ("solid", ("fluid", "coupling", "scenes")),
-     ("reference", ("jax", "fluid", "solid", "coupling"))],
+    [
+        ("fluid", ("solid", "coupling", "scenes")),
+        ("solid", ("fluid", "coupling", "scenes")),
+        ("reference", ("jax", "fluid", "solid", "coupling")),
+    ],
 )
 def test_import_direction(package, forbidden):
     for mod in _imports(package):

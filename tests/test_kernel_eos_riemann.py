@@ -51,7 +51,8 @@ def test_lattice_beta_values_from_the_notes():
 
 
 @pytest.mark.parametrize(
-    "eos", [LinearEOS(rho0=1000.0, c0=1500.0, p_ref=2e7), LinearEOS(rho0=1000.0, c0=1500.0), TaitEOS(rho0=1000.0, c0=50.0)]
+    "eos",
+    [LinearEOS(rho0=1000.0, c0=1500.0, p_ref=2e7), LinearEOS(rho0=1000.0, c0=1500.0), TaitEOS(rho0=1000.0, c0=50.0)],
 )
 def test_eos_inverse_energy_and_sound_speed(eos):
     rho = jnp.linspace(0.99, 1.01, 11) * 1000.0

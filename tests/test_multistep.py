@@ -102,7 +102,8 @@ def test_fluid_subcycle_accuracy_and_interface_energy(wall):
     for cfl in (0.8, 0.4):
         p = dataclasses.replace(
             small(scheme=sc.SchemeKind.FLUID_SUBCYCLE, m=4, subcycle_wall=wall),
-            fluid=dataclasses.replace(small().fluid, particles=400), solid=dataclasses.replace(small().solid, elements=40, cfl=cfl),
+            fluid=dataclasses.replace(small().fluid, particles=400),
+            solid=dataclasses.replace(small().solid, elements=40, cfl=cfl),
         )
         r, _, scheme = run_records(p)
         assert scheme.m == 4 and scheme.dt_s == pytest.approx(4 * scheme.dt_f)

@@ -22,8 +22,16 @@ HELD = Acoustic1D(load=LoadKind.HELD)
 SOFT = Acoustic1D(E=1e8)
 STIFF = Acoustic1D(E=2e11)
 MATCHED = Acoustic1D(rho_s=1000.0, E=2.25e9)  # c_s = 1500, z_s = z_f
-ALL = [UNIFORM, HELD, SOFT, STIFF, MATCHED, dataclasses.replace(SOFT, load=LoadKind.HELD),
-       dataclasses.replace(STIFF, load=LoadKind.HELD), dataclasses.replace(MATCHED, load=LoadKind.HELD)]
+ALL = [
+    UNIFORM,
+    HELD,
+    SOFT,
+    STIFF,
+    MATCHED,
+    dataclasses.replace(SOFT, load=LoadKind.HELD),
+    dataclasses.replace(STIFF, load=LoadKind.HELD),
+    dataclasses.replace(MATCHED, load=LoadKind.HELD),
+]
 
 
 def test_properties():

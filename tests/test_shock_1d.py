@@ -76,8 +76,9 @@ def test_same_step_interface_energy_is_second_order(small_params):
 def test_mgc_m1_is_exactly_neutral(small_params, cfl):
     """MGC with m = 1: the interface work of both sides is the same number every step (to
     round-off), and so is the impulse."""
-    p = dataclasses.replace(small_params, scheme=sc.SchemeKind.MGC, m=1,
-                            fluid=dataclasses.replace(small_params.fluid, cfl=cfl))
+    p = dataclasses.replace(
+        small_params, scheme=sc.SchemeKind.MGC, m=1, fluid=dataclasses.replace(small_params.fluid, cfl=cfl)
+    )
     r, _, scheme = run_records(p)
     wf, ws = r["work_fluid"][1:], r["work_solid"][1:]
     assert np.max(np.abs(ws - wf)) < 1e-12 * np.max(np.abs(wf))
@@ -120,9 +121,12 @@ def test_convergence_in_the_linear_regime(small_params):
 def test_held_load_against_exact(small_params):
     """Pressure held at the closed end: the shock crosses the column, reaches the interface at
     L/c0 = 0.667 ms with 2 Z_s/(Z_s + Z_f) p0 = 36 MPa."""
-    p = dataclasses.replace(small_params, load=dataclasses.replace(small_params.load, kind=sc.LoadKind.HELD),
-                            fluid=dataclasses.replace(small_params.fluid, particles=400),
-                            solid=dataclasses.replace(small_params.solid, elements=40))
+    p = dataclasses.replace(
+        small_params,
+        load=dataclasses.replace(small_params.load, kind=sc.LoadKind.HELD),
+        fluid=dataclasses.replace(small_params.fluid, particles=400),
+        solid=dataclasses.replace(small_params.solid, elements=40),
+    )
     r, _, _ = run_records(p)
     t = r["t"]
     pe, _, ue = interface_history(sc.reference(p), t)

@@ -1,7 +1,17 @@
 """Coupling of the fluid and the solid through wall facets and an interface multiplier."""
 
 from .interface import InterfaceMap, solve_multiplier
-from .schemes import GC, MGC, AbstractScheme, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, ImpedanceWall, SameStep
+from .schemes import (
+    GC,
+    MGC,
+    AbstractScheme,
+    ExtrapolatedWall,
+    FluidSubcycle,
+    GCInterpolated,
+    HeldWall,
+    ImpedanceWall,
+    SameStep,
+)
 from .system import CoupledModel, CoupledState, StepRecord
 
 __all__ = [

@@ -12,11 +12,11 @@ import jax.numpy as jnp
 from jax import Array
 
 from ..fluid import rates as fr
+from ..fluid.boundary import FluidWalls, StageCache, assemble_facets
+from ..fluid.boundary import facet_velocities as _fluid_facet_velocities
 from ..fluid.model import SPHALE
 from ..fluid.neighbours import Neighbours
-from ..fluid.boundary import FluidWalls, StageCache, assemble_facets, facet_velocities as _fluid_facet_velocities
 from ..fluid.state import FluidState, WallFacets
-from ..fluid.walls import WallRelation
 from ..solid.newmark import SolidModel
 from ..solid.state import SolidState
 from .interface import InterfaceMap
@@ -106,6 +106,14 @@ def wall_impulse(model: CoupledModel, facets: WallFacets, p_k: Array, dt, sl: sl
         facets = WallFacets(x=facets.x[sl], n=facets.n[sl], s=facets.s[sl])
         p_k = p_k[sl]
     return dt * model.section * jnp.sum((facets.s * p_k)[:, None] * facets.n, axis=0)
+
+
+def newmark_operator(model: CoupledModel, tau) -> Array:
+    """The solid's condensed interface operator of a Newmark stage of length ``tau``:
+    ``C = B (tau/2) M^-1 L_p`` (K, K), so that ``B v = B v_free + C Lambda``."""
+    solid = model.solid
+    c = 0.5 * tau
+    return model.interface.condensed(lambda f: c * solid.free * f / solid.mass(), solid.mesh.X.shape[0])
 
 
 def walls_work(model: CoupledModel, facets: WallFacets, p_k: Array, v_fb: Array, dt) -> Array:

@@ -16,16 +16,15 @@ velocities.
 from __future__ import annotations
 
 import equinox as eqx
-
 import jax
 import jax.numpy as jnp
 from jax import Array
 
 from .model import SPHALE
-from .vec import dot, matvec, norm
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
+from .vec import dot, matvec, norm
 from .walls import WallRelation, facet_distance, wall_relation
 
 
@@ -92,9 +91,7 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     return ParticleFields(rho=rho, p=p, z=z, grad_rho=grad_rho, grad_v=grad_v, deficit=deficit)
 
 
-def facet_relation(
-    model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets
-) -> WallRelation:
+def facet_relation(model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets) -> WallRelation:
     """The fluid's facet relation (seed eq. 3) for the current particles and facets."""
     r = facet_distance(state.x, facets)
     w = model.wall_weight(model.kernel, model.h, r, facets, fields.deficit)
@@ -184,5 +181,3 @@ def energy(model: SPHALE, state: FluidState) -> tuple[Array, Array]:
     kin = 0.5 * jnp.sum(state.mass * jnp.sum(state.v**2, axis=-1))
     internal = jnp.sum(state.mass * model.eos.internal_energy(state.rho))
     return kin, internal
-
-

@@ -30,4 +30,3 @@ def norm(a: Array) -> Array:
 def matvec(m: Array, v: Array) -> Array:
     """``m[..., a, b] v[..., b]`` (broadcasting), shape ``(..., d)``."""
     return jnp.stack([dot(m[..., a, :], v) for a in range(m.shape[-2])], axis=-1)
-

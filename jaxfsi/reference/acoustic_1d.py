@@ -45,8 +45,7 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["LoadKind", "Acoustic1D", "interface_history", "fluid_field", "solid_field",
-           "event_times", "total_energy"]
+__all__ = ["LoadKind", "Acoustic1D", "interface_history", "fluid_field", "solid_field", "event_times", "total_energy"]
 
 
 class LoadKind(enum.Enum):

@@ -18,7 +18,18 @@ import numpy as np
 
 from .. import fluid as fl
 from .. import solid as so
-from ..coupling import GC, MGC, CoupledModel, ExtrapolatedWall, FluidSubcycle, GCInterpolated, HeldWall, ImpedanceWall, InterfaceMap, SameStep
+from ..coupling import (
+    GC,
+    MGC,
+    CoupledModel,
+    ExtrapolatedWall,
+    FluidSubcycle,
+    GCInterpolated,
+    HeldWall,
+    ImpedanceWall,
+    InterfaceMap,
+    SameStep,
+)
 from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
 from .params import Precision, group, param, require_positive
@@ -71,8 +82,12 @@ class FluidParams:
     particles: int = param(1000, "-", "number of SPH particles")
     eos: EOSKind = param(EOSKind.LINEAR, "-", "equation of state")
     h_factor: float = param(1.5, "-", "smoothing length h / dx (kernel support 2h)")
-    reconstruction: ReconstructionKind = param(ReconstructionKind.MUSCL, "-", "face reconstruction (minmod MUSCL or first order)")
-    wall_weight: WallWeightKind = param(WallWeightKind.LATTICE, "-", "wall weight: lattice-consistent or the seed's W_ik")
+    reconstruction: ReconstructionKind = param(
+        ReconstructionKind.MUSCL, "-", "face reconstruction (minmod MUSCL or first order)"
+    )
+    wall_weight: WallWeightKind = param(
+        WallWeightKind.LATTICE, "-", "wall weight: lattice-consistent or the seed's W_ik"
+    )
     beta_correction: bool = param(True, "-", "divide grad W by the lattice factor beta")
     mass_flux: bool = param(True, "-", "keep the Riemann solver's mass flux")
     cfl: float = param(0.5, "-", "automatic dt_f as this fraction of the fluid stability limit")
@@ -103,10 +118,14 @@ class Shock1DParams:
     dt_f: float | None = param(None, "s", "fluid time step (auto: from the stability limits)")
     dt_s: float | None = param(None, "s", "solid time step (auto: from the stability limits)")
     scheme: SchemeKind = param(SchemeKind.SAME_STEP, "-", "coupling scheme")
-    m: int | None = param(None, "-", "step ratio: dt_f/dt_s (mgc, gc) or dt_s/dt_f (fluid-subcycle); auto: from the limits")
+    m: int | None = param(
+        None, "-", "step ratio: dt_f/dt_s (mgc, gc) or dt_s/dt_f (fluid-subcycle); auto: from the limits"
+    )
     subcycle_wall: WallPredictionKind = param(
-        WallPredictionKind.HELD, "-",
-        "fluid-subcycle wall: the macro step's start, extrapolated (seed eq. 21), or solid first against the fluid impedance"
+        WallPredictionKind.HELD,
+        "-",
+        "fluid-subcycle wall: the macro step's start, extrapolated (seed eq. 21), "
+        "or solid first against the fluid impedance",
     )
     precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
     snapshots: int = param(20, "-", "number of field snapshots written over the run")
@@ -145,7 +164,9 @@ def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
         if p.m not in (None, 1):
             raise ValueError(f"m must be 1 for scheme=same-step (got {p.m})")
         if p.dt_f is not None and p.dt_s is not None and not math.isclose(p.dt_f, p.dt_s, rel_tol=1e-12):
-            raise ValueError(f"scheme=same-step needs dt_f == dt_s (got {p.dt_f} and {p.dt_s}); use scheme=mgc, gc or fluid-subcycle")
+            raise ValueError(
+                f"scheme=same-step needs dt_f == dt_s (got {p.dt_f} and {p.dt_s}); use scheme=mgc, gc or fluid-subcycle"
+            )
         dt = p.dt_f if p.dt_f is not None else p.dt_s
         dt_f = dt_s = dt if dt is not None else min(auto_f, auto_s)
         m = 1
@@ -154,9 +175,13 @@ def time_steps(p: Shock1DParams) -> tuple[float, float, int]:
     else:
         dt_s, dt_f, m = _ratio_steps(p.dt_s, p.dt_f, p.m, auto_s, auto_f, "dt_s/dt_f", p.scheme.value)
     if dt_f > lf * (1 + 1e-12):
-        raise ValueError(f"dt_f = {dt_f:.6g} s is above the fluid stability limit {lf:.6g} s (allowed: 0 < dt_f <= {lf:.6g})")
+        raise ValueError(
+            f"dt_f = {dt_f:.6g} s is above the fluid stability limit {lf:.6g} s (allowed: 0 < dt_f <= {lf:.6g})"
+        )
     if dt_s > ls * (1 + 1e-12):
-        raise ValueError(f"dt_s = {dt_s:.6g} s is above the solid stability limit {ls:.6g} s (allowed: 0 < dt_s <= {ls:.6g})")
+        raise ValueError(
+            f"dt_s = {dt_s:.6g} s is above the solid stability limit {ls:.6g} s (allowed: 0 < dt_s <= {ls:.6g})"
+        )
     return dt_f, dt_s, m
 
 
@@ -189,9 +214,17 @@ def validate(p: Shock1DParams) -> None:
     """Raise ``ValueError`` naming the parameter for any non-physical or unstable input."""
     f, s, ld = p.fluid, p.solid, p.load
     for name, v in (
-        ("fluid.rho0", f.rho0), ("fluid.c0", f.c0), ("fluid.length", f.length), ("fluid.h_factor", f.h_factor),
-        ("fluid.cfl", f.cfl), ("solid.rho", s.rho), ("solid.E", s.E), ("solid.area", s.area),
-        ("solid.length", s.length), ("solid.cfl", s.cfl), ("t_end", p.t_end),
+        ("fluid.rho0", f.rho0),
+        ("fluid.c0", f.c0),
+        ("fluid.length", f.length),
+        ("fluid.h_factor", f.h_factor),
+        ("fluid.cfl", f.cfl),
+        ("solid.rho", s.rho),
+        ("solid.E", s.E),
+        ("solid.area", s.area),
+        ("solid.length", s.length),
+        ("solid.cfl", s.cfl),
+        ("t_end", p.t_end),
     ):
         require_positive(name, v)
     if f.cfl > 1 or s.cfl > 1:
@@ -203,7 +236,8 @@ def validate(p: Shock1DParams) -> None:
     need = 2 * (fl.stencil_half_width(f.h_factor)) + 1
     if f.particles < need:
         raise ValueError(
-            f"fluid.particles must be >= {need} for h = {f.h_factor} dx (the kernel support spans {need} particles); got {f.particles}"
+            f"fluid.particles must be >= {need} for h = {f.h_factor} dx "
+            f"(the kernel support spans {need} particles); got {f.particles}"
         )
     if s.elements < 1:
         raise ValueError(f"solid.elements must be >= 1 (got {s.elements})")
@@ -212,8 +246,10 @@ def validate(p: Shock1DParams) -> None:
     if ld.kind is LoadKind.UNIFORM and f.eos is EOSKind.TAIT and ld.p0 < 0:
         raise ValueError("load.p0 must be >= 0 with the Tait EOS")
     if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-        raise ValueError("precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
-                         "jax.config.update('jax_enable_x64', True) first)")
+        raise ValueError(
+            "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
+            "jax.config.update('jax_enable_x64', True) first)"
+        )
     time_steps(p)
 
 
@@ -224,8 +260,15 @@ def dtype_of(p: Shock1DParams):
 def reference(p: Shock1DParams) -> Acoustic1D:
     """The exact linear-acoustic problem with the same parameters."""
     return Acoustic1D(
-        rho_f=p.fluid.rho0, c_f=p.fluid.c0, L_f=p.fluid.length, rho_s=p.solid.rho, E=p.solid.E,
-        L_s=p.solid.length, area=p.solid.area, p0=p.load.p0, load=p.load.kind,
+        rho_f=p.fluid.rho0,
+        c_f=p.fluid.c0,
+        L_f=p.fluid.length,
+        rho_s=p.solid.rho,
+        E=p.solid.E,
+        L_s=p.solid.length,
+        area=p.solid.area,
+        p0=p.load.p0,
+        load=p.load.kind,
     )
 
 
@@ -241,8 +284,11 @@ def scheme(p: Shock1DParams):
         return GC(dt=dt_f, m_ratio=m)
     if kind is SchemeKind.GC_INTERPOLATED:
         return GCInterpolated(dt=dt_f, m_ratio=m)
-    wall = {WallPredictionKind.HELD: HeldWall(), WallPredictionKind.EXTRAPOLATED: ExtrapolatedWall(),
-            WallPredictionKind.IMPEDANCE: ImpedanceWall()}[p.subcycle_wall]
+    wall = {
+        WallPredictionKind.HELD: HeldWall(),
+        WallPredictionKind.EXTRAPOLATED: ExtrapolatedWall(),
+        WallPredictionKind.IMPEDANCE: ImpedanceWall(),
+    }[p.subcycle_wall]
     return FluidSubcycle(dt=dt_s, m_ratio=m, wall=wall)
 
 

@@ -7,4 +7,14 @@ from .mgc import MGC
 from .same_step import SameStep
 from .subcycle import ExtrapolatedWall, FluidSubcycle, HeldWall, ImpedanceWall
 
-__all__ = ["GC", "MGC", "AbstractScheme", "ExtrapolatedWall", "FluidSubcycle", "GCInterpolated", "HeldWall", "ImpedanceWall", "SameStep"]
+__all__ = [
+    "GC",
+    "MGC",
+    "AbstractScheme",
+    "ExtrapolatedWall",
+    "FluidSubcycle",
+    "GCInterpolated",
+    "HeldWall",
+    "ImpedanceWall",
+    "SameStep",
+]

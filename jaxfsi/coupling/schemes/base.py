@@ -9,8 +9,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
-from ...solid.state import SolidState
 from ...fluid import rates as fr
+from ...solid.state import SolidState
 from ..system import (
     CoupledModel,
     CoupledState,
@@ -59,9 +59,7 @@ class AbstractScheme(eqx.Module):
         f = model.interface.Lp(lam0, solid.u.shape[0])
         solid = SolidState(u=solid.u, v=solid.v, a=model.solid.accel(solid.u, f))
         dtype = solid.u.dtype
-        return CoupledState(
-            fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache, lam=lam0
-        )
+        return CoupledState(fluid=fluid, solid=solid, t=jnp.asarray(t0, dtype), n=jnp.asarray(0), cache=cache, lam=lam0)
 
     def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
         """The record of the state itself (no step taken): works and impulses zero."""
@@ -71,11 +69,24 @@ class AbstractScheme(eqx.Module):
         zero = jnp.zeros_like(sa)
         zd = jnp.zeros(st.fluid.x.shape[1], dtype=sa.dtype)
         return StepRecord(
-            t=st.t, p_interface=st.lam, v_interface=itf.B(st.solid.v), u_interface=itf.B(st.solid.u), lam=st.lam,
-            fluid_kinetic=fk, fluid_internal=fi, solid_kinetic=sk, solid_strain=ss, solid_algorithmic=sa,
-            solid_rebase=zero, work_fluid=zero, work_solid=zero, work_walls=zero,
-            fluid_momentum=model.section * fr.momentum(st.fluid), wall_impulse=zd,
-            interface_impulse_fluid=zd, interface_impulse_solid=zd,
+            t=st.t,
+            p_interface=st.lam,
+            v_interface=itf.B(st.solid.v),
+            u_interface=itf.B(st.solid.u),
+            lam=st.lam,
+            fluid_kinetic=fk,
+            fluid_internal=fi,
+            solid_kinetic=sk,
+            solid_strain=ss,
+            solid_algorithmic=sa,
+            solid_rebase=zero,
+            work_fluid=zero,
+            work_solid=zero,
+            work_walls=zero,
+            fluid_momentum=model.section * fr.momentum(st.fluid),
+            wall_impulse=zd,
+            interface_impulse_fluid=zd,
+            interface_impulse_solid=zd,
         )
 
     def solid_energy(self, model: CoupledModel, solid: SolidState):
@@ -84,13 +95,25 @@ class AbstractScheme(eqx.Module):
         return energies(model, None, solid, self.dt_s)[2:]
 
     def record(
-        self, model: CoupledModel, old: CoupledState, new: CoupledState, stage, p_h, v_fb_h, dt_f, *,
-        lam, p_end, work_solid, impulse_solid, rebase=None,
+        self,
+        model: CoupledModel,
+        old: CoupledState,
+        new: CoupledState,
+        stage,
+        p_h,
+        v_fb_h,
+        dt_f,
+        *,
+        lam,
+        p_end,
+        work_solid,
+        impulse_solid,
+        rebase=None,
     ) -> StepRecord:
         """The step's record from what the fluid's corrector stage used (``stage`` cache,
         facet pressures ``p_h`` and velocities ``v_fb_h`` over ``dt_f``) and the solid's side."""
         itf = model.interface
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         fk, fi = energies(model, new.fluid, None, self.dt_s)[:2]
         sk, ss, sa = self.solid_energy(model, new.solid)
         return StepRecord(
@@ -105,15 +128,54 @@ class AbstractScheme(eqx.Module):
             solid_strain=ss,
             solid_algorithmic=sa,
             solid_rebase=jnp.zeros_like(sa) if rebase is None else rebase,
-            work_fluid=dt_f * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+            work_fluid=dt_f * jnp.sum(itf.S * p_h[iface] * v_fb_h[iface]),
             work_solid=work_solid,
             work_walls=walls_work(model, stage.facets, p_h, v_fb_h, dt_f),
             fluid_momentum=model.section * fr.momentum(new.fluid),
             wall_impulse=wall_impulse(model, stage.facets, p_h, dt_f),
-            interface_impulse_fluid=wall_impulse(model, stage.facets, p_h, dt_f, I),
+            interface_impulse_fluid=wall_impulse(model, stage.facets, p_h, dt_f, iface),
             interface_impulse_solid=impulse_solid,
         )
 
     @abc.abstractmethod
     def step(self, model: CoupledModel, aux, state: CoupledState) -> tuple[CoupledState, StepRecord]:
         """Advance one (macro) step."""
+
+
+class _RatioScheme(AbstractScheme):
+    """A scheme with a macro step ``dt`` (s) and a static integer step ratio ``m``."""
+
+    dt: Array | float
+    m_ratio: int = eqx.field(static=True, default=1)
+
+    def __check_init__(self):
+        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
+            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
+
+    @property
+    def m(self) -> int:
+        return self.m_ratio
+
+
+class SolidFinerScheme(_RatioScheme):
+    """Solid finer: fluid step ``dt``, ``m`` solid micro-steps of ``dt/m`` per macro step."""
+
+    @property
+    def dt_f(self):
+        return self.dt
+
+    @property
+    def dt_s(self):
+        return self.dt / self.m_ratio
+
+
+class FluidFinerScheme(_RatioScheme):
+    """Fluid finer: solid step ``dt``, ``m`` fluid micro-steps of ``dt/m`` per macro step."""
+
+    @property
+    def dt_f(self):
+        return self.dt / self.m_ratio
+
+    @property
+    def dt_s(self):
+        return self.dt

@@ -37,38 +37,17 @@ from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
-from .base import AbstractScheme
+from ..system import CoupledModel, CoupledState, fluid_rates, newmark_operator, stage_cache
+from .base import SolidFinerScheme
 
 
 class GCAux(eqx.Module):
     C: Array  # (K, K) B (dt_s/2) M^-1 L_p
 
 
-class _SolidFinerBase(AbstractScheme):
-    dt: Array | float
-    m_ratio: int = eqx.field(static=True, default=1)
-
-    def __check_init__(self):
-        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
-            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
-
-    @property
-    def dt_f(self):
-        return self.dt
-
-    @property
-    def dt_s(self):
-        return self.dt / self.m_ratio
-
-    @property
-    def m(self) -> int:
-        return self.m_ratio
-
+class _SolidFinerBase(SolidFinerScheme):
     def prepare(self, model: CoupledModel) -> GCAux:
-        solid = model.solid
-        c = 0.5 * self.dt_s
-        return GCAux(C=model.interface.condensed(lambda f: c * solid.free * f / solid.mass(), solid.mesh.X.shape[0]))
+        return GCAux(C=newmark_operator(model, self.dt_s))
 
     def _predictor(self, model: CoupledModel, st: CoupledState):
         """Fluid predictor with the wall velocity ``B v^n``; the relation at ``Y^{n+1/2}``."""
@@ -93,9 +72,9 @@ class GC(_SolidFinerBase):
     def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
         itf, solid, dt_s = model.interface, model.solid, self.dt_s
         n_nodes = st.solid.u.shape[0]
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         y_half, c_half = self._predictor(model, st)
-        K, g = c_half.relation.K[I], c_half.relation.g[I]
+        K, g = c_half.relation.K[iface], c_half.relation.g[iface]
 
         def micro(s, _):
             pre = newmark.predict(solid, s, dt_s)
@@ -112,8 +91,17 @@ class GC(_SolidFinerBase):
         c1 = stage_cache(model, fluid1, solid1.u)
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam[-1])
         rec = self.record(
-            model, st, new, c_half, p_h, v_fb_h, self.dt, lam=jnp.mean(lam, axis=0),
-            p_end=c1.relation.pressure(itf.B(solid1.v))[I], work_solid=jnp.sum(w), impulse_solid=jnp.sum(imp, axis=0),
+            model,
+            st,
+            new,
+            c_half,
+            p_h,
+            v_fb_h,
+            self.dt,
+            lam=jnp.mean(lam, axis=0),
+            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            work_solid=jnp.sum(w),
+            impulse_solid=jnp.sum(imp, axis=0),
         )
         return new, rec
 
@@ -126,11 +114,11 @@ class GCInterpolated(_SolidFinerBase):
     def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
         itf, solid, dt_s, m = model.interface, model.solid, self.dt_s, self.m_ratio
         n_nodes = st.solid.u.shape[0]
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         y_half, c_half = self._predictor(model, st)
         rel = c_half.relation
         v0 = itf.B(st.solid.v)
-        v_half = (rel.g[I] - st.lam) / rel.K[I]  # fluid wall velocity under the last pressure
+        v_half = (rel.g[iface] - st.lam) / rel.K[iface]  # fluid wall velocity under the last pressure
         v_end = 2.0 * v_half - v0
         C_inv = jnp.linalg.inv(aux.C)
 
@@ -144,13 +132,22 @@ class GCInterpolated(_SolidFinerBase):
 
         solid1, (lam, w, imp) = jax.lax.scan(micro, st.solid, jnp.arange(m, dtype=st.solid.u.dtype))
         lam_last = lam[-1]
-        V = (rel.g[I] - lam_last) / rel.K[I]  # the fluid is given the last micro-step's pressure
+        V = (rel.g[iface] - lam_last) / rel.K[iface]  # the fluid is given the last micro-step's pressure
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V)
         fluid1 = fr.advance(st.fluid, r1, self.dt)
         c1 = stage_cache(model, fluid1, solid1.u)
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam_last)
         rec = self.record(
-            model, st, new, c_half, p_h, v_fb_h, self.dt, lam=lam_last,
-            p_end=c1.relation.pressure(itf.B(solid1.v))[I], work_solid=jnp.sum(w), impulse_solid=jnp.sum(imp, axis=0),
+            model,
+            st,
+            new,
+            c_half,
+            p_h,
+            v_fb_h,
+            self.dt,
+            lam=lam_last,
+            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            work_solid=jnp.sum(w),
+            impulse_solid=jnp.sum(imp, axis=0),
         )
         return new, rec

@@ -34,7 +34,7 @@ from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
 from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
-from .base import AbstractScheme
+from .base import SolidFinerScheme
 
 
 def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int) -> SolidState:
@@ -54,29 +54,11 @@ class MGCAux(eqx.Module):
     G: SolidState | None  # response of (u, v, a) after m micro-steps to unit Lambda, leaves (n, d, K)
 
 
-class MGC(AbstractScheme):
+class MGC(SolidFinerScheme):
     """MGC with fluid step ``dt`` (s) and ``m`` solid micro-steps of ``dt/m`` per macro step."""
 
-    dt: Array | float
-    m_ratio: int = eqx.field(static=True, default=1)
     reuse_response: bool = eqx.field(static=True, default=True)
     name: ClassVar[str] = "mgc"
-
-    def __check_init__(self):
-        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
-            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
-
-    @property
-    def dt_f(self):
-        return self.dt
-
-    @property
-    def dt_s(self):
-        return self.dt / self.m_ratio
-
-    @property
-    def m(self) -> int:
-        return self.m_ratio
 
     def _response(self, model: CoupledModel, s: SolidState):
         def run(lam):
@@ -98,7 +80,7 @@ class MGC(AbstractScheme):
     def step(self, model: CoupledModel, aux: MGCAux, st: CoupledState):
         dt, itf = self.dt, model.interface
         n_nodes = st.solid.u.shape[0]
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         r0, _, _ = fluid_rates(model, st.fluid, st.cache, itf.B(st.solid.v))
         y_half = fr.advance(st.fluid, r0, 0.5 * dt)
         c_half = stage_cache(model, y_half, st.solid.u + 0.5 * dt * st.solid.v)
@@ -109,7 +91,7 @@ class MGC(AbstractScheme):
             free, G = self._response(model, st.solid)
         C = jax.vmap(itf.B, in_axes=-1, out_axes=1)(G.u) / dt
         v_free = itf.B(free.u - st.solid.u) / dt
-        lam = solve_multiplier(c_half.relation.K[I], c_half.relation.g[I], v_free, C)
+        lam = solve_multiplier(c_half.relation.K[iface], c_half.relation.g[iface], v_free, C)
         solid1 = jax.tree.map(lambda a, g: a + g @ lam, free, G)
         V = itf.B(solid1.u - st.solid.u) / dt
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V)
@@ -123,7 +105,17 @@ class MGC(AbstractScheme):
         rebase = -(self.dt_s**2) / 8.0 * (jnp.sum(mass * a_rebased**2) - jnp.sum(mass * st.solid.a**2))
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1, lam=lam)
         rec = self.record(
-            model, st, new, c_half, p_h, v_fb_h, dt, lam=lam, p_end=c1.relation.pressure(itf.B(solid1.v))[I],
-            work_solid=jnp.sum((solid1.u - st.solid.u) * f), impulse_solid=dt * jnp.sum(f, axis=0), rebase=rebase,
+            model,
+            st,
+            new,
+            c_half,
+            p_h,
+            v_fb_h,
+            dt,
+            lam=lam,
+            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            work_solid=jnp.sum((solid1.u - st.solid.u) * f),
+            impulse_solid=dt * jnp.sum(f, axis=0),
+            rebase=rebase,
         )
         return new, rec

@@ -25,7 +25,7 @@ from jax import Array
 from ...fluid import rates as fr
 from ...solid import newmark
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
+from ..system import CoupledModel, CoupledState, fluid_rates, newmark_operator, stage_cache
 from .base import AbstractScheme
 
 
@@ -53,40 +53,40 @@ class SameStep(AbstractScheme):
         return 1
 
     def prepare(self, model: CoupledModel) -> SameStepAux:
-        solid, itf = model.solid, model.interface
-        n = solid.mesh.X.shape[0]
-
-        def response(c):
-            return lambda f: c * solid.free * f / solid.mass()
-
-        return SameStepAux(
-            C_half=itf.condensed(response(0.25 * self.dt), n), C_full=itf.condensed(response(0.5 * self.dt), n)
-        )
+        return SameStepAux(C_half=newmark_operator(model, 0.5 * self.dt), C_full=newmark_operator(model, self.dt))
 
     def step(self, model: CoupledModel, aux: SameStepAux, st: CoupledState):
         dt, solid, itf = self.dt, model.solid, model.interface
         n_nodes = st.solid.u.shape[0]
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         # stage 1: fluid rates at t^n with the wall velocity B v^n (its pressure is Lambda^n)
         r0, p0, _ = fluid_rates(model, st.fluid, st.cache, itf.B(st.solid.v))
         y_half = fr.advance(st.fluid, r0, 0.5 * dt)
         # mid-point stage: Newmark with dt/2, interface solve at t^{n+1/2}
         sh = newmark.predict(solid, st.solid, 0.5 * dt)
         c_half = stage_cache(model, y_half, sh.u)
-        lam_h = solve_multiplier(c_half.relation.K[I], c_half.relation.g[I], itf.B(sh.v_free), aux.C_half)
+        lam_h = solve_multiplier(c_half.relation.K[iface], c_half.relation.g[iface], itf.B(sh.v_free), aux.C_half)
         s_half = newmark.correct(solid, st.solid, sh, 0.5 * dt, itf.Lp(lam_h, n_nodes))
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, itf.B(s_half.v))
         fluid1 = fr.advance(st.fluid, r1, dt)
         # full stage: Newmark with dt, interface solve at t^{n+1}
         s1p = newmark.predict(solid, st.solid, dt)
         c1 = stage_cache(model, fluid1, s1p.u)
-        lam1 = solve_multiplier(c1.relation.K[I], c1.relation.g[I], itf.B(s1p.v_free), aux.C_full)
-        f0, f1 = itf.Lp(p0[I], n_nodes), itf.Lp(lam1, n_nodes)
+        lam1 = solve_multiplier(c1.relation.K[iface], c1.relation.g[iface], itf.B(s1p.v_free), aux.C_full)
+        f0, f1 = itf.Lp(p0[iface], n_nodes), itf.Lp(lam1, n_nodes)
         solid1 = newmark.correct(solid, st.solid, s1p, dt, f1)
 
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + dt, n=st.n + 1, cache=c1, lam=lam1)
         rec = self.record(
-            model, st, new, c_half, p_h, v_fb_h, dt, lam=lam_h, p_end=lam1,
+            model,
+            st,
+            new,
+            c_half,
+            p_h,
+            v_fb_h,
+            dt,
+            lam=lam_h,
+            p_end=lam1,
             work_solid=jnp.sum((solid1.u - st.solid.u) * 0.5 * (f0 + f1)),
             impulse_solid=0.5 * dt * jnp.sum(f0 + f1, axis=0),
         )

@@ -35,11 +35,12 @@ from ..system import (
     StepRecord,
     energies,
     fluid_rates,
+    newmark_operator,
     stage_cache,
     wall_impulse,
     walls_work,
 )
-from .base import AbstractScheme
+from .base import FluidFinerScheme
 
 
 class AbstractWallPrediction(eqx.Module):
@@ -89,44 +90,24 @@ class SubcycleAux(eqx.Module):
     C: Array  # (K, K) B (dt_s/2) M^-1 L_p, used by the solid-first impedance variant
 
 
-class FluidSubcycle(AbstractScheme):
+class FluidSubcycle(FluidFinerScheme):
     """Solid step ``dt`` (s), ``m`` fluid RK2 micro-steps of ``dt/m`` per solid step."""
 
-    dt: Array | float
-    m_ratio: int = eqx.field(static=True, default=1)
     wall: AbstractWallPrediction = HeldWall()
     name: ClassVar[str] = "fluid-subcycle"
 
-    def __check_init__(self):
-        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
-            raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
-
-    @property
-    def dt_f(self):
-        return self.dt / self.m_ratio
-
-    @property
-    def dt_s(self):
-        return self.dt
-
-    @property
-    def m(self) -> int:
-        return self.m_ratio
-
     def prepare(self, model: CoupledModel) -> SubcycleAux:
-        solid = model.solid
-        c = 0.5 * self.dt
-        return SubcycleAux(C=model.interface.condensed(lambda f: c * solid.free * f / solid.mass(), solid.mesh.X.shape[0]))
+        return SubcycleAux(C=newmark_operator(model, self.dt))
 
     def step(self, model: CoupledModel, aux: SubcycleAux, st: CoupledState):
         itf, solid = model.interface, model.solid
         n_nodes = st.solid.u.shape[0]
-        I, _, _ = model.slices()
+        iface, _, _ = model.slices()
         dt_f = self.dt_f
         s0 = st.solid
 
         if self.wall.solid_first:
-            K, g = st.cache.relation.K[I], st.cache.relation.g[I]
+            K, g = st.cache.relation.K[iface], st.cache.relation.g[iface]
             pre = newmark.predict(solid, s0, self.dt)
             lam1 = solve_multiplier(K, g, itf.B(pre.v_free), aux.C)
             s_end = newmark.correct(solid, s0, pre, self.dt, itf.Lp(lam1, n_nodes))
@@ -149,11 +130,11 @@ class FluidSubcycle(AbstractScheme):
             u_1, _ = wall(tau + dt_f)
             fc = c_half.facets
             out = {
-                "p": p_h[I],
-                "work_fluid": dt_f * jnp.sum(itf.S * p_h[I] * v_fb_h[I]),
+                "p": p_h[iface],
+                "work_fluid": dt_f * jnp.sum(itf.S * p_h[iface] * v_fb_h[iface]),
                 "work_walls": walls_work(model, fc, p_h, v_fb_h, dt_f),
                 "wall_impulse": wall_impulse(model, fc, p_h, dt_f),
-                "interface_impulse_fluid": wall_impulse(model, fc, p_h, dt_f, I),
+                "interface_impulse_fluid": wall_impulse(model, fc, p_h, dt_f, iface),
             }
             return (y1, stage_cache(model, y1, u_1)), out
 
@@ -170,11 +151,21 @@ class FluidSubcycle(AbstractScheme):
         fk, fi = energies(model, fluid1, None, self.dt_s)[:2]
         sk, ss, sa = self.solid_energy(model, solid1)
         rec = StepRecord(
-            t=new.t, p_interface=c1.relation.pressure(itf.B(solid1.v))[I], v_interface=itf.B(solid1.v),
-            u_interface=itf.B(solid1.u), lam=p_bar, fluid_kinetic=fk, fluid_internal=fi, solid_kinetic=sk,
-            solid_strain=ss, solid_algorithmic=sa, solid_rebase=jnp.zeros_like(sa),
-            work_fluid=jnp.sum(out["work_fluid"]), work_solid=jnp.sum((solid1.u - s0.u) * 0.5 * (f0 + f1)),
-            work_walls=jnp.sum(out["work_walls"]), fluid_momentum=model.section * fr.momentum(fluid1),
+            t=new.t,
+            p_interface=c1.relation.pressure(itf.B(solid1.v))[iface],
+            v_interface=itf.B(solid1.v),
+            u_interface=itf.B(solid1.u),
+            lam=p_bar,
+            fluid_kinetic=fk,
+            fluid_internal=fi,
+            solid_kinetic=sk,
+            solid_strain=ss,
+            solid_algorithmic=sa,
+            solid_rebase=jnp.zeros_like(sa),
+            work_fluid=jnp.sum(out["work_fluid"]),
+            work_solid=jnp.sum((solid1.u - s0.u) * 0.5 * (f0 + f1)),
+            work_walls=jnp.sum(out["work_walls"]),
+            fluid_momentum=model.section * fr.momentum(fluid1),
             wall_impulse=jnp.sum(out["wall_impulse"], axis=0),
             interface_impulse_fluid=jnp.sum(out["interface_impulse_fluid"], axis=0),
             interface_impulse_solid=0.5 * self.dt * jnp.sum(f0 + f1, axis=0),
