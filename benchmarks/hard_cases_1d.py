@@ -2,7 +2,7 @@
 
 1. 200 fluid wave transits (133 ms), each scheme at the largest m its side's limit allows:
    solid-finer (100 particles, 100 elements: same-step, MGC and GC at m = 5) and
-   fluid-finer (100 particles, 5 elements: fluid sub-cycling, held and extrapolated, m = 7);
+   fluid-finer (100 particles, 5 elements: fluid sub-cycling held/extrapolated/impedance, fluid-GC, m = 7);
 2. impedance contrasts E = 1e8 Pa (soft bar, Z_s/Z_f = 0.35) to 2e11 Pa (Z_s/Z_f = 15.5),
    every scheme with m from both limits, 400 particles, 40 elements, 2 ms;
 3. each side at 0.9 of its stability limit (fluid.cfl = solid.cfl = 0.9), same set.
@@ -39,6 +39,11 @@ SCHEMES = [
         "fluid-subcycle extrapolated",
         dict(scheme=sc.SchemeKind.FLUID_SUBCYCLE, subcycle_wall=sc.WallPredictionKind.EXTRAPOLATED),
     ),
+    (
+        "fluid-subcycle impedance",
+        dict(scheme=sc.SchemeKind.FLUID_SUBCYCLE, subcycle_wall=sc.WallPredictionKind.IMPEDANCE),
+    ),
+    ("fluid-gc", dict(scheme=sc.SchemeKind.FLUID_GC)),
 ]
 
 
@@ -97,7 +102,7 @@ def main():
     t_long = args.transits * 1.0 / 1500.0
     out = {"long": {}, "impedance": {}, "at_0.9_of_limits": {}}
     for label, kw in SCHEMES:
-        fluid_finer = label.startswith("fluid")
+        fluid_finer = label.startswith("fluid")  # fluid-subcycle and fluid-gc
         p = params(100, 5 if fluid_finer else 100, t_end=t_long, **kw)
         if fluid_finer:
             p = dataclasses.replace(p, m=7)
@@ -126,6 +131,8 @@ def main():
         a1.plot(s["t"] * 1e3, s["interface_cumulative"], label=label)
     a0.set_ylabel("total energy / E0 - 1")
     a1.set_ylabel("cumulative interface energy / E0")
+    for a in (a0, a1):  # linear within +-1e-4 (the stable schemes), logarithmic beyond (the runaways)
+        a.set_yscale("symlog", linthresh=1e-4)
     a1.set_xlabel("t (ms)")
     for a in (a0, a1):
         a.grid(alpha=0.3)

@@ -5,7 +5,7 @@ every run with dt_s = 9e-8 s; same-step (dt_f = dt_s) against MGC and GC with
 dt_f = m dt_s, m in {2, 5, 10, 20, 50}.
 Fluid-finer case: 1000 particles, a 10-element bar (limit 2e-5 s, 20x above the fluid's),
 every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held, extrapolated and
-impedance wall) with dt_s = m dt_f, m in {2, 5, 10, 20}.
+impedance wall) and fluid-GC with dt_s = m dt_f, m in {2, 5, 10, 20}.
 
 Wall time: median of 3 runs after compilation (compile time reported apart). Error: the
 interface displacement against the exact solution (relative L2).
@@ -84,6 +84,8 @@ def main():
                 )
             )
             print(rows["fluid_finer"][-1]["scheme"], m, rows["fluid_finer"][-1]["wall_time_s"])
+    for m in (2, 5, 10, 20):
+        rows["fluid_finer"].append(timed(case(1000, 10, scheme=sc.SchemeKind.FLUID_GC, dt_f=dt_f, m=m), args.repeats))
     for name, rs in rows.items():
         base = rs[0]
         for r in rs:

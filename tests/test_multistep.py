@@ -145,3 +145,45 @@ def test_fluid_subcycle_on_a_light_bar():
     assert res[sc.WallPredictionKind.HELD][0] > 0.1
     assert res[sc.WallPredictionKind.IMPEDANCE][0] < 0.05
     assert res[sc.WallPredictionKind.IMPEDANCE][1] < res[sc.WallPredictionKind.HELD][1] / 2
+
+
+@pytest.mark.parametrize("m", [1, 2, 5, 20])
+def test_fluid_gc_never_injects_energy(m):
+    """Fluid-finer GC: W_s - W_f <= 0 every macro step (1e-12 of the step's work), zero for
+    m = 1; the impulse is exchanged exactly; within 1.5 % of the exact displacement at 400/40."""
+    p = dataclasses.replace(
+        small(scheme=sc.SchemeKind.FLUID_GC, m=m),
+        fluid=dataclasses.replace(small().fluid, particles=400),
+        solid=dataclasses.replace(small().solid, elements=40, cfl=0.9),
+    )
+    r, _, scheme = run_records(p)
+    assert scheme.m == m
+    wf, ws = r["work_fluid"][1:], r["work_solid"][1:]
+    scale = np.max(np.abs(wf))
+    assert np.max(ws - wf) <= 1e-12 * scale
+    if m == 1:
+        assert np.max(np.abs(ws - wf)) <= 1e-12 * scale
+    i_f, i_s = r["interface_impulse_fluid"][1:, 0], r["interface_impulse_solid"][1:, 0]
+    assert np.max(np.abs(i_f - i_s)) <= 1e-12 * np.max(np.abs(i_f))
+    e = energy_series(r)
+    rise = e["total"] - e["total"][0] - np.cumsum(r["solid_rebase"])
+    assert rise.max() < 1e-9 * e["total"][0]
+    assert sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))["displacement_l2"] < 0.015
+
+
+def test_fluid_gc_is_stable_where_sub_cycling_is_not():
+    """A 5-element bar (its limit 8x the fluid's), m = 7, 40 fluid transits: the explicit
+    sub-cycling grows (held wall: blow-up at 19.6 ms in the 200-transit benchmark); fluid-GC
+    keeps the energy below its initial value plus its re-basing terms."""
+    p = dataclasses.replace(
+        small(scheme=sc.SchemeKind.FLUID_GC, m=7, t_end=40 / 1500.0),
+        fluid=dataclasses.replace(small().fluid, particles=100),
+        solid=dataclasses.replace(small().solid, elements=5),
+    )
+    r, _, _ = run_records(p)
+    e = energy_series(r)
+    rise = e["total"] - e["total"][0] - np.cumsum(r["solid_rebase"])
+    assert rise.max() < 1e-9 * e["total"][0]
+    assert e["total"][-1] < e["total"][0]
+    with pytest.raises(SimulationError):
+        run_records(dataclasses.replace(p, scheme=sc.SchemeKind.FLUID_SUBCYCLE))

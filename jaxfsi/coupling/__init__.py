@@ -6,6 +6,7 @@ from .schemes import (
     MGC,
     AbstractScheme,
     ExtrapolatedWall,
+    FluidGC,
     FluidSubcycle,
     GCInterpolated,
     HeldWall,
@@ -16,6 +17,7 @@ from .system import CoupledModel, CoupledState, StepRecord
 
 __all__ = [
     "GC",
+    "FluidGC",
     "MGC",
     "ExtrapolatedWall",
     "FluidSubcycle",

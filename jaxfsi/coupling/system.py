@@ -68,7 +68,9 @@ class StepRecord(eqx.Module):
     fluid_internal: Array
     solid_kinetic: Array
     solid_strain: Array
-    solid_algorithmic: Array  # -dt_s^2/8 a'Ma (explicit Newmark's conserved-energy term)
+    solid_algorithmic: (
+        Array  # the scheme's correction to kinetic + strain: -dt_s^2/8 a'Ma (E_alg), + f.du/2 for GC (E+)
+    )
     solid_rebase: Array  # change of the algorithmic term when a^n is re-based on a new Lambda
     work_fluid: Array  # interface work given by the fluid in this step (its update's view)
     work_solid: Array  # interface work received by the solid (its update's view)

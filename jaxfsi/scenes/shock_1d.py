@@ -23,6 +23,7 @@ from ..coupling import (
     MGC,
     CoupledModel,
     ExtrapolatedWall,
+    FluidGC,
     FluidSubcycle,
     GCInterpolated,
     HeldWall,
@@ -62,6 +63,7 @@ class SchemeKind(enum.Enum):
     GC = "gc"
     GC_INTERPOLATED = "gc-interpolated"
     FLUID_SUBCYCLE = "fluid-subcycle"
+    FLUID_GC = "fluid-gc"
 
 
 #: schemes whose solid is the finer side (dt_f = m dt_s)
@@ -284,6 +286,8 @@ def scheme(p: Shock1DParams):
         return GC(dt=dt_f, m_ratio=m)
     if kind is SchemeKind.GC_INTERPOLATED:
         return GCInterpolated(dt=dt_f, m_ratio=m)
+    if kind is SchemeKind.FLUID_GC:
+        return FluidGC(dt=dt_s, m_ratio=m)
     wall = {
         WallPredictionKind.HELD: HeldWall(),
         WallPredictionKind.EXTRAPOLATED: ExtrapolatedWall(),

@@ -1,0 +1,311 @@
+"""O(N) cell-list neighbour search in 1-D and 2-D, fixed capacity, never silently dropping
+a neighbour.
+
+Result: the slot-major :class:`~jaxfsi.fluid.neighbours.Neighbours` ``(S, N)`` of the pair
+passes, holding every ``j != i`` with ``|x_j - x_i| < radius`` (positions in m, radius in m,
+any consistent length unit works). ``S`` (the capacity) and the cell capacity are static;
+everything else is traced, so :func:`build` runs inside ``jit`` / ``lax.scan``.
+
+Algorithm (shapes: ``N`` particles, ``d`` dimensions, ``S`` slots, ``C`` cell capacity):
+
+1. Cell of each particle on a grid of cubic cells of side ``cell_size >= radius``, with one
+   empty ghost layer around it (so the ``3^d`` neighbouring cells of any cell exist).
+   Particles outside the grid box are clamped into the edge cells and counted in
+   ``outside``. Linear cell ids are row-major with axis 0 fastest.
+2. One integer sort of the packed key ``cell_id << b | i`` (the fast path of XLA's CPU sort;
+   a two-operand sort when the key does not fit 32 bits) gives the cell order; the start of
+   every cell comes from ``searchsorted`` on the sorted ids, ``(n_cells + 1,)``.
+3. Because axis 0 is fastest, the 3 cells ``c - 1, c, c + 1`` along axis 0 are contiguous
+   in the sorted order: the candidates of a particle are ``3^(d-1)`` *strips* of at most
+   ``3 C`` consecutive sorted particles. The candidates are tested in chunks of 32
+   (distance and self test, gathers from the sorted coordinates only) and the result is
+   packed into bit words ``(3^(d-1), ceil(3C/32), N)`` uint32. The loop runs to the longest
+   strip actually present, not to ``3 C``.
+4. Compaction without scatter: slot ``s`` of a particle holds its ``s``-th set bit, found by
+   prefix popcounts over its words (a select chain) and a binary search with popcounts
+   inside the word. This is dense element-wise work on ``(S, N)``; it is done in the
+   original particle order, so the output needs no permutation.
+
+Peak memory is ``O(N (S + 3^d C / 32))``; no ``(N, N)`` or ``(N, 3^d C)`` array is formed.
+``overflow`` is set when a particle has more than ``S`` neighbours, a cell holds more than
+``C`` particles, a particle lies outside the grid box or the radius exceeds the cell size;
+``max_count`` (exact unless a cell overflowed) and ``max_cell_count`` let the host
+reallocate (:func:`build_with_reallocation`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax import Array, lax
+
+from .neighbours import Neighbours
+
+_WORD = 32  # bits per mask word (candidates tested per loop iteration)
+
+
+class CellGrid(eqx.Module):
+    """Static description of the search grid: ``shape`` cubic cells of side ``cell_size``
+    from ``origin``; the grid box is ``[origin, origin + shape * cell_size]``."""
+
+    origin: Array  # (d,) lower corner of the domain box, m
+    cell_size: float = eqx.field(static=True)  # >= search radius, m
+    shape: tuple[int, ...] = eqx.field(static=True)  # cells per axis
+
+    @property
+    def dim(self) -> int:
+        return len(self.shape)
+
+    @property
+    def upper(self) -> tuple[float, ...]:
+        """Upper corner of the grid box (d,), m (contains the box given to :func:`make_grid`)."""
+        o = np.asarray(self.origin, dtype=np.float64)
+        return tuple(float(o[a]) + self.shape[a] * self.cell_size for a in range(self.dim))
+
+
+class NeighbourSearch(eqx.Module):
+    """Result of :func:`build`, carried in the state between chunks and read on the host."""
+
+    neighbours: Neighbours  # (S, N) slot-major, S = capacity
+    overflow: Array  # bool (): some neighbour may be missing (see module docstring)
+    max_count: Array  # int32 (): largest neighbour count (a lower bound if a cell overflowed)
+    max_cell_count: Array  # int32 (): largest number of particles in one cell
+    outside: Array  # int32 (): particles outside the grid box (clamped into edge cells)
+
+
+def make_grid(lower, upper, radius: float) -> CellGrid:
+    """Grid covering the box ``[lower, upper]`` (each ``(d,)`` or a scalar in 1-D, m) with
+    cubic cells of side ``>= radius``, as few cells as possible.
+
+    Raises ``ValueError`` for ``radius <= 0`` (or not finite) and for an empty or degenerate
+    box (``upper <= lower`` on some axis, shapes that differ, non-finite corners).
+    """
+    r = float(radius)
+    if not (math.isfinite(r) and r > 0.0):
+        raise ValueError(f"radius must be finite and > 0 (got radius={radius!r})")
+    lo = np.atleast_1d(np.asarray(lower, dtype=np.float64))
+    hi = np.atleast_1d(np.asarray(upper, dtype=np.float64))
+    if lo.ndim != 1 or hi.shape != lo.shape or lo.size == 0:
+        raise ValueError(f"lower and upper must be (d,) of the same d (got lower={lo.shape}, upper={hi.shape})")
+    if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+        raise ValueError(f"lower and upper must be finite (got lower={lo}, upper={hi})")
+    if np.any(hi <= lo):
+        raise ValueError(f"empty box: upper must exceed lower on every axis (got lower={lo}, upper={hi})")
+    extent = hi - lo
+    counts = []
+    for e in extent:
+        n = max(1, int(math.floor(e / r)))
+        while n > 1 and e / n < r:
+            n -= 1
+        counts.append(n)
+    cell = max(max(float(e / n) for e, n in zip(extent, counts)), r)
+    shape = []
+    for e in extent:
+        n = max(1, int(math.ceil(e / cell)))
+        if n > 1 and (n - 1) * cell >= e:
+            n -= 1
+        shape.append(n)
+    return CellGrid(origin=jnp.asarray(lo), cell_size=cell, shape=tuple(shape))
+
+
+def _strip_offsets(strides: list[int]) -> list[int]:
+    """Linear-id offsets of the ``3^(d-1)`` strips (axes 1..d-1 shifted by -1, 0, 1)."""
+    return [
+        sum(o * s for o, s in zip(off, strides[1:])) for off in itertools.product((-1, 0, 1), repeat=len(strides) - 1)
+    ]
+
+
+def _select_bit(word: Array, rank: Array) -> Array:
+    """Position of the ``rank``-th (0-based) set bit of each ``word`` (uint32), by halving
+    with popcounts; ``rank < popcount(word)`` is assumed."""
+    pos = jnp.zeros_like(rank)
+    width = _WORD // 2
+    while width >= 1:
+        low = lax.population_count(word & jnp.uint32((1 << width) - 1)).astype(jnp.int32)
+        up = rank >= low
+        rank = jnp.where(up, rank - low, rank)
+        word = jnp.where(up, word >> width, word)
+        pos = pos + jnp.where(up, width, 0)
+        width //= 2
+    return pos
+
+
+def _sort_by_cell(cid: Array, n_cells: int) -> tuple[Array, Array]:
+    """Stable sort of the cell ids ``(N,)``: returns the sorted ids and the order ``(N,)``."""
+    n = cid.shape[0]
+    bits = max(1, (n - 1).bit_length())
+    if n_cells << bits <= 1 << 32:
+        key = lax.sort(cid.astype(jnp.uint32) << bits | lax.iota(jnp.uint32, n))
+        return (key >> bits).astype(jnp.int32), (key & jnp.uint32((1 << bits) - 1)).astype(jnp.int32)
+    scid, order = lax.sort((cid, lax.iota(jnp.int32, n)), num_keys=1, is_stable=True)
+    return scid, order
+
+
+def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
+    """Neighbour lists of the positions ``x`` (N, d), m: every ``j != i`` with
+    ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, in no particular order;
+    the other slots are masked and hold ``i``.
+
+    ``capacity`` and ``cell_capacity`` are static ints; ``radius`` (m) may be traced and must
+    not exceed ``grid.cell_size`` (else ``ValueError`` if concrete, ``overflow`` if traced).
+    jit-compatible; distances are computed in the dtype of ``x``.
+    """
+    x = jnp.asarray(x)
+    n, d = x.shape
+    if d != grid.dim:
+        raise ValueError(f"x has d={d} but the grid has d={grid.dim}")
+    if capacity < 1 or cell_capacity < 1:
+        raise ValueError(f"capacity and cell_capacity must be >= 1 (got {capacity}, {cell_capacity})")
+    if not isinstance(radius, jax.core.Tracer):
+        r = float(np.asarray(radius))
+        if not r > 0.0:
+            raise ValueError(f"radius must be > 0 (got radius={r})")
+        if r > grid.cell_size:
+            raise ValueError(f"radius={r} exceeds the grid's cell size {grid.cell_size}")
+    if n == 0:
+        empty = jnp.zeros((capacity, 0), jnp.int32)
+        z = jnp.zeros((), jnp.int32)
+        return NeighbourSearch(Neighbours(empty, empty.astype(bool)), jnp.zeros((), bool), z, z, z)
+    dtype = x.dtype
+    radius = jnp.asarray(radius, dtype)
+    cs = grid.cell_size
+
+    # 1. cells (with a ghost layer), box test
+    padded = [s + 2 for s in grid.shape]
+    strides = [1]
+    for a in range(1, d):
+        strides.append(strides[-1] * padded[a - 1])
+    n_cells = strides[-1] * padded[-1]
+    origin = grid.origin.astype(dtype)
+    cid = jnp.zeros(n, jnp.int32)
+    inside = jnp.ones(n, bool)
+    for a in range(d):
+        xa = x[:, a]
+        top = origin[a] + jnp.asarray(grid.shape[a] * cs, dtype)
+        slack = 4 * jnp.finfo(dtype).eps * (jnp.abs(origin[a]) + jnp.abs(top))  # a few ulps
+        inside = inside & (xa >= origin[a] - slack) & (xa <= top + slack)
+        s = (xa - origin[a]) / jnp.asarray(cs, dtype)
+        s = jnp.clip(jnp.where(jnp.isnan(s), 0.0, s), 0.0, grid.shape[a] - 1)
+        cid = cid + (jnp.floor(s).astype(jnp.int32) + 1) * strides[a]
+    outside = jnp.sum(~inside, dtype=jnp.int32)
+
+    # 2. sort by cell, cell starts
+    scid, order = _sort_by_cell(cid, n_cells)
+    start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
+    max_cell = jnp.max(start[1:] - start[:-1])
+    xs = [x[order, a] for a in range(d)]  # sorted coordinates, d x (N,)
+    q = lax.iota(jnp.int32, n)  # sorted position of each sorted particle
+    r2 = radius * radius
+
+    # 3. candidate strips -> bit words
+    window = 3 * cell_capacity
+    n_words = -(-window // _WORD)
+    offsets = _strip_offsets(strides)
+    lo = jnp.stack([start[scid + off - 1] for off in offsets])  # (R, N) strip starts
+    hi = jnp.minimum(jnp.stack([start[scid + off + 2] for off in offsets]), lo + window)
+    trips = (jnp.max(hi - lo) + _WORD - 1) // _WORD  # chunks of the longest strip
+
+    def chunk(j, words):
+        r, t = j // trips, j % trips
+        base = lo[r] + t * _WORD
+        end = hi[r]
+        word = jnp.zeros(n, jnp.uint32)
+        for u in range(_WORD):
+            p = base + u
+            pc = jnp.minimum(p, n - 1)
+            d2 = sum((xs[k][pc] - xs[k]) ** 2 for k in range(d))
+            ok = (p < end) & (d2 < r2) & (pc != q)
+            word = word | (ok.astype(jnp.uint32) << u)
+        return lax.dynamic_update_index_in_dim(words, word, r * n_words + t, 0)
+
+    n_strips = len(offsets)
+    words = lax.fori_loop(0, n_strips * trips, chunk, jnp.zeros((n_strips * n_words, n), jnp.uint32))
+
+    # 4. compaction, in the original particle order
+    inv = jnp.zeros(n, jnp.int32).at[order].set(q)
+    words = words[:, inv]  # (R n_words, N)
+    lo = lo[:, inv]
+    bases = [lo[w // n_words] + (w % n_words) * _WORD for w in range(words.shape[0])]
+    counts = lax.population_count(words).astype(jnp.int32)
+    slot = lax.iota(jnp.int32, capacity)[:, None]
+    total = jnp.zeros(n, jnp.int32)
+    word = jnp.zeros((capacity, n), jnp.uint32)
+    before = jnp.zeros((capacity, n), jnp.int32)
+    base = jnp.zeros((capacity, n), jnp.int32)
+    for w in range(words.shape[0]):
+        here = slot >= total[None, :]
+        word = jnp.where(here, words[w][None, :], word)
+        before = jnp.where(here, total[None, :], before)
+        base = jnp.where(here, bases[w][None, :], base)
+        total = total + counts[w]
+    mask = slot < total[None, :]
+    p = jnp.minimum(base + _select_bit(word, slot - before), n - 1)
+    idx = jnp.where(mask, order[p], lax.iota(jnp.int32, n)[None, :])
+
+    max_count = jnp.max(total)
+    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > cs)
+    return NeighbourSearch(
+        neighbours=Neighbours(idx=idx, mask=mask),
+        overflow=overflow,
+        max_count=max_count,
+        max_cell_count=max_cell,
+        outside=outside,
+    )
+
+
+_build_jit = jax.jit(build, static_argnames=("capacity", "cell_capacity"))
+
+
+def build_with_reallocation(
+    x: Array, grid: CellGrid, radius: float, capacity: int, cell_capacity: int, max_capacity: int = 256
+) -> tuple[NeighbourSearch, int, int]:
+    """Host-side helper: a jitted :func:`build`, rebuilt with larger capacities while
+    ``overflow`` is set (slots to ``max_count`` + 25 %, cell capacity doubled until it holds
+    the fullest cell). Returns ``(result, capacity, cell_capacity)`` actually used.
+
+    Raises ``ValueError`` if particles lie outside the grid box or more than
+    ``max_capacity`` slots would be needed.
+    """
+    r = float(radius)
+    if not r > 0.0:
+        raise ValueError(f"radius must be > 0 (got radius={radius!r})")
+    if r > grid.cell_size:
+        raise ValueError(f"radius={r} exceeds the grid's cell size {grid.cell_size}")
+    n = int(np.shape(x)[0])
+    while True:
+        res = _build_jit(x, grid, r, capacity, cell_capacity)
+        if not bool(res.overflow):
+            return res, capacity, cell_capacity
+        n_out = int(res.outside)
+        if n_out:
+            raise ValueError(f"{n_out} of {n} particles lie outside the grid box {grid.origin.tolist()}..{grid.upper}")
+        grew = False
+        max_cell = int(res.max_cell_count)
+        if max_cell > cell_capacity:
+            while cell_capacity < max_cell:
+                cell_capacity *= 2
+            grew = True
+        count = int(res.max_count)
+        if count > capacity:
+            if count > max_capacity:
+                raise ValueError(f"{count} neighbours needed (max_count) exceed max_capacity={max_capacity}")
+            capacity = min(max(capacity + 1, math.ceil(1.25 * count)), max_capacity)
+            grew = True
+        if not grew:  # pragma: no cover - overflow without a cause the host can fix
+            raise RuntimeError("neighbour search overflowed without a reallocatable cause")
+
+
+def brute_force(x, radius: float) -> list[set[int]]:
+    """NumPy ``O(N^2)`` reference (tests only): ``{j != i : |x_j - x_i| < radius}`` per ``i``
+    (squared distances compared with ``radius**2``)."""
+    x = np.asarray(x, dtype=np.float64)
+    x = x.reshape(x.shape[0], -1)
+    d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=-1)
+    close = d2 < float(radius) ** 2
+    np.fill_diagonal(close, False)
+    return [set(np.flatnonzero(row).tolist()) for row in close]
