@@ -10,21 +10,24 @@ Algorithm (shapes: ``N`` particles, ``d`` dimensions, ``S`` slots, ``C`` cell ca
 
 1. Cell of each particle on a grid of cubic cells of side ``cell_size >= radius``, with one
    empty ghost layer around it (so the ``3^d`` neighbouring cells of any cell exist).
-   Particles outside the grid box are clamped into the edge cells and counted in
-   ``outside``. Linear cell ids are row-major with axis 0 fastest.
-2. One integer sort of the packed key ``cell_id << b | i`` (the fast path of XLA's CPU sort;
-   a two-operand sort when the key does not fit 32 bits) gives the cell order; the start of
-   every cell comes from ``searchsorted`` on the sorted ids, ``(n_cells + 1,)``.
+   Particles outside the grid box (by more than a few ulps; NaN counts as outside) are
+   clamped into the edge cells and counted in ``outside``. Since an edge cell stretched to
+   infinity is still >= radius wide, the clamped search misses nothing, but the flag is
+   raised: the box was wrong and edge cells fill up. Cell ids are row-major, axis 0 fastest.
+2. One integer sort of the packed key ``cell_id << b | i`` (XLA's CPU sort of a single
+   integer array is ~5x faster than a two-operand sort; uint64 keys when x64 is on, a
+   two-operand sort when no key fits) gives the cell order; the start of every cell comes
+   from ``searchsorted`` on the sorted ids, ``(n_cells + 1,)``.
 3. Because axis 0 is fastest, the 3 cells ``c - 1, c, c + 1`` along axis 0 are contiguous
    in the sorted order: the candidates of a particle are ``3^(d-1)`` *strips* of at most
-   ``3 C`` consecutive sorted particles. The candidates are tested in chunks of 32
-   (distance and self test, gathers from the sorted coordinates only) and the result is
-   packed into bit words ``(3^(d-1), ceil(3C/32), N)`` uint32. The loop runs to the longest
-   strip actually present, not to ``3 C``.
+   ``3 C`` consecutive sorted particles. One ``fori_loop`` tests them 8 at a time
+   (distance and self test, gathers from the sorted coordinates only, ``(N,)`` temporaries)
+   and packs the results into bit words ``(3^(d-1) ceil(3C/32), N)`` uint32. It runs to the
+   longest strip present, not to ``3 C``.
 4. Compaction without scatter: slot ``s`` of a particle holds its ``s``-th set bit, found by
    prefix popcounts over its words (a select chain) and a binary search with popcounts
-   inside the word. This is dense element-wise work on ``(S, N)``; it is done in the
-   original particle order, so the output needs no permutation.
+   inside the word. This is one dense element-wise pass over ``(S, N)``, done in the
+   original particle order, so the lists need no permutation back.
 
 Peak memory is ``O(N (S + 3^d C / 32))``; no ``(N, N)`` or ``(N, 3^d C)`` array is formed.
 ``overflow`` is set when a particle has more than ``S`` neighbours, a cell holds more than
@@ -46,7 +49,8 @@ from jax import Array, lax
 
 from .neighbours import Neighbours
 
-_WORD = 32  # bits per mask word (candidates tested per loop iteration)
+_WORD = 32  # bits per mask word
+_UNROLL = 8  # candidates tested per loop iteration (divides _WORD)
 
 
 class CellGrid(eqx.Module):
@@ -136,12 +140,18 @@ def _select_bit(word: Array, rank: Array) -> Array:
 
 
 def _sort_by_cell(cid: Array, n_cells: int) -> tuple[Array, Array]:
-    """Stable sort of the cell ids ``(N,)``: returns the sorted ids and the order ``(N,)``."""
+    """Stable sort of the cell ids ``(N,)``: returns the sorted ids and the order ``(N,)``.
+
+    Packs ``cid << b | i`` into one unsigned key when it fits (XLA's CPU sort of a single
+    integer array is ~5x faster than a two-operand sort), else sorts ``(cid, i)``.
+    """
     n = cid.shape[0]
     bits = max(1, (n - 1).bit_length())
-    if n_cells << bits <= 1 << 32:
-        key = lax.sort(cid.astype(jnp.uint32) << bits | lax.iota(jnp.uint32, n))
-        return (key >> bits).astype(jnp.int32), (key & jnp.uint32((1 << bits) - 1)).astype(jnp.int32)
+    for key_type, key_bits in ((jnp.uint32, 32), (jnp.uint64, 64)):
+        if jax.dtypes.canonicalize_dtype(key_type) == key_type and n_cells << bits <= 1 << key_bits:
+            key = lax.sort(cid.astype(key_type) << bits | lax.iota(key_type, n))
+            low = key & key_type((1 << bits) - 1)
+            return (key >> bits).astype(jnp.int32), low.astype(jnp.int32)
     scid, order = lax.sort((cid, lax.iota(jnp.int32, n)), num_keys=1, is_stable=True)
     return scid, order
 
@@ -181,6 +191,8 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
     for a in range(1, d):
         strides.append(strides[-1] * padded[a - 1])
     n_cells = strides[-1] * padded[-1]
+    if n_cells >= 2**31 - 1:
+        raise ValueError(f"grid of {grid.shape} cells is too large for int32 cell ids")
     origin = grid.origin.astype(dtype)
     cid = jnp.zeros(n, jnp.int32)
     inside = jnp.ones(n, bool)
@@ -208,20 +220,22 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
     offsets = _strip_offsets(strides)
     lo = jnp.stack([start[scid + off - 1] for off in offsets])  # (R, N) strip starts
     hi = jnp.minimum(jnp.stack([start[scid + off + 2] for off in offsets]), lo + window)
-    trips = (jnp.max(hi - lo) + _WORD - 1) // _WORD  # chunks of the longest strip
+    trips = (jnp.max(hi - lo) + _UNROLL - 1) // _UNROLL  # chunks of the longest strip
 
     def chunk(j, words):
-        r, t = j // trips, j % trips
-        base = lo[r] + t * _WORD
+        r, t = j // trips, j % trips  # strip, chunk of _UNROLL candidates
+        base = lo[r] + t * _UNROLL
         end = hi[r]
-        word = jnp.zeros(n, jnp.uint32)
-        for u in range(_WORD):
+        bits = jnp.zeros(n, jnp.uint32)
+        for u in range(_UNROLL):
             p = base + u
             pc = jnp.minimum(p, n - 1)
             d2 = sum((xs[k][pc] - xs[k]) ** 2 for k in range(d))
             ok = (p < end) & (d2 < r2) & (pc != q)
-            word = word | (ok.astype(jnp.uint32) << u)
-        return lax.dynamic_update_index_in_dim(words, word, r * n_words + t, 0)
+            bits = bits | (ok.astype(jnp.uint32) << u)
+        w = r * n_words + (t * _UNROLL) // _WORD
+        shift = ((t * _UNROLL) % _WORD).astype(jnp.uint32)
+        return lax.dynamic_update_index_in_dim(words, words[w] | (bits << shift), w, 0)
 
     n_strips = len(offsets)
     words = lax.fori_loop(0, n_strips * trips, chunk, jnp.zeros((n_strips * n_words, n), jnp.uint32))
