@@ -112,8 +112,32 @@ class AbstractScheme(eqx.Module):
     ) -> StepRecord:
         """The step's record from what the fluid's corrector stage used (``stage`` cache,
         facet pressures ``p_h`` and velocities ``v_fb_h`` over ``dt_f``) and the solid's side."""
+        return self.record_from(
+            model,
+            new,
+            fluid_side(model, stage.facets, p_h, v_fb_h, dt_f),
+            lam=lam,
+            p_end=p_end,
+            work_solid=work_solid,
+            impulse_solid=impulse_solid,
+            rebase=rebase,
+        )
+
+    def record_from(
+        self,
+        model: CoupledModel,
+        new: CoupledState,
+        fluid: dict,
+        *,
+        lam,
+        p_end,
+        work_solid,
+        impulse_solid,
+        rebase=None,
+    ) -> StepRecord:
+        """The step's record from the fluid's side (:func:`fluid_side`, summed over micro-steps
+        where the fluid sub-cycles) and the solid's side as given."""
         itf = model.interface
-        iface, _, _ = model.slices()
         fk, fi = energies(model, new.fluid, None, self.dt_s)[:2]
         sk, ss, sa = self.solid_energy(model, new.solid)
         return StepRecord(
@@ -128,18 +152,37 @@ class AbstractScheme(eqx.Module):
             solid_strain=ss,
             solid_algorithmic=sa,
             solid_rebase=jnp.zeros_like(sa) if rebase is None else rebase,
-            work_fluid=dt_f * jnp.sum(itf.S * p_h[iface] * v_fb_h[iface]),
+            work_fluid=fluid["work_fluid"],
             work_solid=work_solid,
-            work_walls=walls_work(model, stage.facets, p_h, v_fb_h, dt_f),
+            work_walls=fluid["work_walls"],
             fluid_momentum=model.section * fr.momentum(new.fluid),
-            wall_impulse=wall_impulse(model, stage.facets, p_h, dt_f),
-            interface_impulse_fluid=wall_impulse(model, stage.facets, p_h, dt_f, iface),
+            wall_impulse=fluid["wall_impulse"],
+            interface_impulse_fluid=fluid["interface_impulse_fluid"],
             interface_impulse_solid=impulse_solid,
         )
 
     @abc.abstractmethod
     def step(self, model: CoupledModel, aux, state: CoupledState) -> tuple[CoupledState, StepRecord]:
         """Advance one (macro) step."""
+
+
+def fluid_side(model: CoupledModel, facets, p_h: Array, v_fb_h: Array, dt_f) -> dict:
+    """What a fluid corrector stage over ``dt_f`` gives and receives at its facets: the
+    interface pressures ``p`` (K,), the interface work, the work on its own moving facets, the
+    impulse on all facets and on the interface facets."""
+    iface, _, _ = model.slices()
+    return {
+        "p": p_h[iface],
+        "work_fluid": dt_f * jnp.sum(model.interface.S * p_h[iface] * v_fb_h[iface]),
+        "work_walls": walls_work(model, facets, p_h, v_fb_h, dt_f),
+        "wall_impulse": wall_impulse(model, facets, p_h, dt_f),
+        "interface_impulse_fluid": wall_impulse(model, facets, p_h, dt_f, iface),
+    }
+
+
+def summed(micro: dict) -> dict:
+    """:func:`fluid_side` outputs stacked over micro-steps, summed (``p`` averaged)."""
+    return {k: (jnp.mean(v, axis=0) if k == "p" else jnp.sum(v, axis=0)) for k, v in micro.items()}
 
 
 class _RatioScheme(AbstractScheme):

@@ -33,8 +33,7 @@ from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
 from ..system import CoupledModel, CoupledState, fluid_rates, newmark_operator, stage_cache
-from .base import FluidFinerScheme
-from .subcycle import fluid_finer_record, micro_outputs
+from .base import FluidFinerScheme, fluid_side, summed
 
 
 class FluidGCAux(eqx.Module):
@@ -68,13 +67,14 @@ class FluidGC(FluidFinerScheme):
             V_j = V0 + aux.A @ p_j
             r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V_j)
             y1 = fr.advance(y, r1, dt_f)
-            out = micro_outputs(model, c_half.facets, p_h, v_fb_h, dt_f)
+            out = fluid_side(model, c_half.facets, p_h, v_fb_h, dt_f)
             return (y1, stage_cache(model, y1, s0.u + (tau + dt_f) * s0.v), V_j), out
 
         (fluid1, _, _), out = jax.lax.scan(
             micro, (st.fluid, st.cache, itf.B(s0.v)), jnp.arange(self.m_ratio, dtype=s0.u.dtype)
         )
-        p_bar = jnp.mean(out["p"], axis=0)
+        out = summed(out)
+        p_bar = out["p"]
         f = itf.Lp(p_bar, n_nodes)
         rebased = SolidState(u=s0.u, v=s0.v, a=solid.accel(s0.u, f))
         solid1 = newmark.step(solid, rebased, self.dt, f)
@@ -82,12 +82,12 @@ class FluidGC(FluidFinerScheme):
         rebase = -(self.dt**2) / 8.0 * (jnp.sum(mass * rebased.a**2) - jnp.sum(mass * s0.a**2))
         c1 = stage_cache(model, fluid1, solid1.u)
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=p_bar)
-        rec = fluid_finer_record(
-            self,
+        rec = self.record_from(
             model,
             new,
             out,
             lam=p_bar,
+            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
             work_solid=jnp.sum((solid1.u - s0.u) * f),
             impulse_solid=self.dt * jnp.sum(f, axis=0),
             rebase=rebase,

@@ -32,15 +32,11 @@ from ..interface import solve_multiplier
 from ..system import (
     CoupledModel,
     CoupledState,
-    StepRecord,
-    energies,
     fluid_rates,
     newmark_operator,
     stage_cache,
-    wall_impulse,
-    walls_work,
 )
-from .base import FluidFinerScheme
+from .base import FluidFinerScheme, fluid_side, summed
 
 
 class AbstractWallPrediction(eqx.Module):
@@ -128,10 +124,11 @@ class FluidSubcycle(FluidFinerScheme):
             r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, itf.B(v_h))
             y1 = fr.advance(y, r1, dt_f)
             u_1, _ = wall(tau + dt_f)
-            return (y1, stage_cache(model, y1, u_1)), micro_outputs(model, c_half.facets, p_h, v_fb_h, dt_f)
+            return (y1, stage_cache(model, y1, u_1)), fluid_side(model, c_half.facets, p_h, v_fb_h, dt_f)
 
         (fluid1, _), out = jax.lax.scan(micro, (st.fluid, st.cache), jnp.arange(self.m_ratio, dtype=s0.u.dtype))
-        p_bar = jnp.mean(out["p"], axis=0)
+        out = summed(out)
+        p_bar = out["p"]
         if self.wall.solid_first:
             lam_s, solid1 = lam1, s_end
         else:
@@ -140,56 +137,13 @@ class FluidSubcycle(FluidFinerScheme):
         f0, f1 = itf.Lp(st.lam, n_nodes), itf.Lp(lam_s, n_nodes)
         c1 = stage_cache(model, fluid1, solid1.u)
         new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam_s)
-        rec = fluid_finer_record(
-            self,
+        rec = self.record_from(
             model,
             new,
             out,
             lam=p_bar,
+            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
             work_solid=jnp.sum((solid1.u - s0.u) * 0.5 * (f0 + f1)),
             impulse_solid=0.5 * self.dt * jnp.sum(f0 + f1, axis=0),
         )
         return new, rec
-
-
-def micro_outputs(model: CoupledModel, facets, p_h: Array, v_fb_h: Array, dt_f) -> dict:
-    """What one fluid micro-step's corrector stage contributes to the macro step's record."""
-    iface, _, _ = model.slices()
-    return {
-        "p": p_h[iface],
-        "work_fluid": dt_f * jnp.sum(model.interface.S * p_h[iface] * v_fb_h[iface]),
-        "work_walls": walls_work(model, facets, p_h, v_fb_h, dt_f),
-        "wall_impulse": wall_impulse(model, facets, p_h, dt_f),
-        "interface_impulse_fluid": wall_impulse(model, facets, p_h, dt_f, iface),
-    }
-
-
-def fluid_finer_record(
-    scheme, model: CoupledModel, new: CoupledState, out: dict, *, lam, work_solid, impulse_solid, rebase=None
-) -> StepRecord:
-    """The macro step's record: the fluid's side summed over its micro-steps (``out``, stacked
-    :func:`micro_outputs`), the solid's side as given."""
-    itf = model.interface
-    iface, _, _ = model.slices()
-    fk, fi = energies(model, new.fluid, None, scheme.dt_s)[:2]
-    sk, ss, sa = scheme.solid_energy(model, new.solid)
-    return StepRecord(
-        t=new.t,
-        p_interface=new.cache.relation.pressure(itf.B(new.solid.v))[iface],
-        v_interface=itf.B(new.solid.v),
-        u_interface=itf.B(new.solid.u),
-        lam=lam,
-        fluid_kinetic=fk,
-        fluid_internal=fi,
-        solid_kinetic=sk,
-        solid_strain=ss,
-        solid_algorithmic=sa,
-        solid_rebase=jnp.zeros_like(sa) if rebase is None else rebase,
-        work_fluid=jnp.sum(out["work_fluid"]),
-        work_solid=work_solid,
-        work_walls=jnp.sum(out["work_walls"]),
-        fluid_momentum=model.section * fr.momentum(new.fluid),
-        wall_impulse=jnp.sum(out["wall_impulse"], axis=0),
-        interface_impulse_fluid=jnp.sum(out["interface_impulse_fluid"], axis=0),
-        interface_impulse_solid=impulse_solid,
-    )
