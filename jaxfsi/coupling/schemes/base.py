@@ -63,30 +63,11 @@ class AbstractScheme(eqx.Module):
 
     def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
         """The record of the state itself (no step taken): works and impulses zero."""
-        itf = model.interface
-        fk, fi = energies(model, st.fluid, None, self.dt_s)[:2]
-        sk, ss, sa = self.solid_energy(model, st.solid)
-        zero = jnp.zeros_like(sa)
-        zd = jnp.zeros(st.fluid.x.shape[1], dtype=sa.dtype)
-        return StepRecord(
-            t=st.t,
-            p_interface=st.lam,
-            v_interface=itf.B(st.solid.v),
-            u_interface=itf.B(st.solid.u),
-            lam=st.lam,
-            fluid_kinetic=fk,
-            fluid_internal=fi,
-            solid_kinetic=sk,
-            solid_strain=ss,
-            solid_algorithmic=sa,
-            solid_rebase=zero,
-            work_fluid=zero,
-            work_solid=zero,
-            work_walls=zero,
-            fluid_momentum=model.section * fr.momentum(st.fluid),
-            wall_impulse=zd,
-            interface_impulse_fluid=zd,
-            interface_impulse_solid=zd,
+        zero = jnp.zeros((), dtype=st.solid.u.dtype)
+        zd = jnp.zeros(st.fluid.x.shape[1], dtype=st.solid.u.dtype)
+        nothing = {"work_fluid": zero, "work_walls": zero, "wall_impulse": zd, "interface_impulse_fluid": zd}
+        return self.record_from(
+            model, st, nothing, lam=st.lam, p_end=st.lam, work_solid=zero, impulse_solid=zd, rebase=zero
         )
 
     def solid_energy(self, model: CoupledModel, solid: SolidState):
