@@ -62,7 +62,14 @@ def main(argv: list[str] | None = None) -> int:
             for name, value, unit, doc in rows:
                 print(f"{name:{w}s}  {value:>12s}  {unit:8s}  {doc}")
             return 0
-        from .runner import run_scene
+        if scene.kind == "fluid":  # 2-D fluid scenes (still-tank, dam-break)
+            from .runner_fluid import run_fluid_scene as run_scene
+
+            figures = "series.png, energy.png, frame.png, run.gif"
+        else:
+            from .runner import run_scene
+
+            figures = "interface.png, energy.png"
         from .simulate import SimulationError
 
         out = args.out or f"runs/{scene.name}"
@@ -72,12 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             return _fail(f"{err} (partial results in {out}/run.h5)", 3)
     except ValueError as err:
         return _fail(str(err), 2)
-    brief = {
-        k: summary[k]
-        for k in ("scene", "scheme", "m", "dt_f", "dt_s", "steps", "precision", "wall_time_s", "compile_time_s")
-    }
+    keys = ("scene", "scheme", "m", "dt_f", "dt_s", "dt", "particles", "steps", "precision", "dtype")
+    brief = {k: summary[k] for k in (*keys, "wall_time_s", "compile_time_s") if k in summary}
     print(json.dumps({**brief, "errors": summary["errors"], "energy": summary["energy"]}, indent=2))
-    print(f"wrote {out}/run.h5, {out}/summary.json" + ("" if args.no_plots else ", interface.png, energy.png"))
+    print(f"wrote {out}/run.h5, {out}/summary.json" + ("" if args.no_plots else f", {figures}"))
     return 0
 
 

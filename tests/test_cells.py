@@ -15,6 +15,7 @@ from jaxfsi.fluid.cells import (
     _sort_by_cell,
     brute_force,
     build,
+    build_cross,
     build_with_reallocation,
     make_grid,
 )
@@ -239,3 +240,43 @@ def test_sort_by_cell_paths(n_cells):
     scid, order = _sort_by_cell(jnp.asarray(cid), n_cells)
     assert np.array_equal(np.asarray(order), np.argsort(cid, kind="stable"))
     assert np.array_equal(np.asarray(scid), np.sort(cid))
+
+
+# --- cross search (particle -> facet centres) -------------------------------------------
+
+_cross_jit = jax.jit(build_cross, static_argnames=("capacity", "cell_capacity"))
+
+
+def _cross_reference(x, y, radius):
+    d2 = np.sum((np.asarray(x, np.float64)[:, None, :] - np.asarray(y, np.float64)[None, :, :]) ** 2, axis=-1)
+    return [set(np.flatnonzero(row < radius**2).tolist()) for row in d2]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_cross_search_matches_brute_force(seed):
+    """Every source within the radius of each query, exactly once, for random queries and
+    sources (facet centres on a polyline plus random points)."""
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0.0, 1.0, size=(1500, 2))
+    t = np.linspace(0.0, 1.0, 200)
+    y = np.concatenate([np.stack([t, 0.0 * t + 0.5], 1), rng.uniform(0.0, 1.0, size=(100, 2))])
+    grid = make_grid([0.0, 0.0], [1.0, 1.0], 0.03)
+    res = _cross_jit(jnp.asarray(x), jnp.asarray(y), grid, 0.03, capacity=24, cell_capacity=16)
+    assert not bool(res.overflow)
+    ref = _cross_reference(x, y, 0.03)
+    got = lists(res)
+    assert all(len(g) == len(set(g)) for g in got), "no duplicates"
+    assert [set(g) for g in got] == ref
+    assert int(res.max_count) == max(len(r) for r in ref)
+
+
+def test_cross_search_flags_overflow():
+    """Too few slots or too small a cell capacity raises the flag (never a silent drop)."""
+    t = np.linspace(0.0, 1.0, 400)
+    y = np.stack([t, 0.5 + 0.0 * t], 1)
+    x = np.array([[0.5, 0.5], [0.2, 0.51]])
+    grid = make_grid([0.0, 0.0], [1.0, 1.0], 0.05)
+    few_slots = _cross_jit(jnp.asarray(x), jnp.asarray(y), grid, 0.05, capacity=8, cell_capacity=32)
+    assert bool(few_slots.overflow) and int(few_slots.max_count) > 8
+    small_cells = _cross_jit(jnp.asarray(x), jnp.asarray(y), grid, 0.05, capacity=64, cell_capacity=4)
+    assert bool(small_cells.overflow) and int(small_cells.max_cell_count) > 4

@@ -68,7 +68,8 @@ def test_wall_identity_is_exact_with_lattice_weights():
     """sum_j omega_j grad_i W_ij + sum_k s_k w_ik n_k = 0 for every particle (round-off)."""
     model, nbr, walls, state, _ = column()
     c = fl.boundary.stage(model, nbr, walls, state)
-    resid = c.fields.deficit[:, 0] + jnp.sum(c.relation.w * (c.facets.s * c.facets.n[:, 0])[None, :], axis=1)
+    g = c.relation.geom  # per slot (S_w, N)
+    resid = c.fields.deficit[:, 0] + jnp.sum(c.relation.w * g.s * g.n[0], axis=0)
     assert float(jnp.max(jnp.abs(resid))) < 1e-9 * float(jnp.max(jnp.abs(c.fields.deficit)))
     # and the wall's facet relation reproduces the pressure of a uniform fluid at rest
     np.testing.assert_allclose(c.relation.g, 2e7, rtol=1e-12)

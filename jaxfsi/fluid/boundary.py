@@ -15,7 +15,7 @@ from . import rates as fr
 from .model import SPHALE
 from .neighbours import Neighbours
 from .state import FluidState, WallFacets, concat_facets
-from .walls import WallRelation
+from .walls import FacetSlots, WallRelation
 
 
 class FluidWalls(eqx.Module):
@@ -67,21 +67,30 @@ def no_facets(d: int, dtype) -> WallFacets:
     return WallFacets(x=jnp.zeros((0, d), dtype), n=jnp.zeros((0, d), dtype), s=jnp.zeros(0, dtype))
 
 
-def stage(model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState) -> StageCache:
-    """Fields and facet relation of a fluid bounded by its own walls only."""
+def stage(
+    model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, slots: FacetSlots | None = None
+) -> StageCache:
+    """Fields and facet relation of a fluid bounded by its own walls only (``slots``: the
+    facets each particle sees, ``None`` for all)."""
     facets = assemble_facets(no_facets(state.x.shape[1], state.x.dtype), walls, state)
     fields = fr.particle_fields(model, state, nbr)
-    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model, state, fields, facets))
+    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model, state, fields, facets, slots))
 
 
-def rk2_step(model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, dt) -> FluidState:
-    """One RK2 mid-point step ``Y^{n+1} = Y^n + dt F(Y^n + dt/2 F(Y^n))`` with own walls only."""
+def stage_rates(
+    model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, slots: FacetSlots | None = None
+) -> tuple[fr.Rates, StageCache, Array]:
+    """Rates of a fluid bounded by its own walls, its stage cache and the facet pressures."""
     _, _, prs = walls.slices(0)
+    c = stage(model, nbr, walls, state, slots)
+    v_fb = facet_velocities(walls, c.relation, jnp.zeros(0, state.x.dtype))
+    rates, p_k = fr.stage_rates(model, state, nbr, c.fields, c.facets, c.relation, v_fb, prs)
+    return rates, c, p_k
 
-    def f(y):
-        c = stage(model, nbr, walls, y)
-        v_fb = facet_velocities(walls, c.relation, jnp.zeros(0, y.x.dtype))
-        return fr.stage_rates(model, y, nbr, c.fields, c.facets, c.relation, v_fb, prs)[0]
 
-    half = fr.advance(state, f(state), 0.5 * dt)
-    return fr.advance(state, f(half), dt)
+def rk2_step(
+    model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, dt, slots: FacetSlots | None = None
+) -> FluidState:
+    """One RK2 mid-point step ``Y^{n+1} = Y^n + dt F(Y^n + dt/2 F(Y^n))`` with own walls only."""
+    half = fr.advance(state, stage_rates(model, nbr, walls, state, slots)[0], 0.5 * dt)
+    return fr.advance(state, stage_rates(model, nbr, walls, half, slots)[0], dt)

@@ -156,19 +156,9 @@ def _sort_by_cell(cid: Array, n_cells: int) -> tuple[Array, Array]:
     return scid, order
 
 
-def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
-    """Neighbour lists of the positions ``x`` (N, d), m: every ``j != i`` with
-    ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, in no particular order;
-    the other slots are masked and hold ``i``.
-
-    ``capacity`` and ``cell_capacity`` are static ints; ``radius`` (m) may be traced and must
-    not exceed ``grid.cell_size`` (else ``ValueError`` if concrete, ``overflow`` if traced).
-    jit-compatible; distances are computed in the dtype of ``x``.
-    """
-    x = jnp.asarray(x)
-    n, d = x.shape
-    if d != grid.dim:
-        raise ValueError(f"x has d={d} but the grid has d={grid.dim}")
+def _check_args(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> None:
+    if x.ndim != 2 or x.shape[1] != grid.dim:
+        raise ValueError(f"x must be (N, {grid.dim}) for this grid (got {x.shape})")
     if capacity < 1 or cell_capacity < 1:
         raise ValueError(f"capacity and cell_capacity must be >= 1 (got {capacity}, {cell_capacity})")
     if not isinstance(radius, jax.core.Tracer):
@@ -177,15 +167,13 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
             raise ValueError(f"radius must be > 0 (got radius={r})")
         if r > grid.cell_size:
             raise ValueError(f"radius={r} exceeds the grid's cell size {grid.cell_size}")
-    if n == 0:
-        empty = jnp.zeros((capacity, 0), jnp.int32)
-        z = jnp.zeros((), jnp.int32)
-        return NeighbourSearch(Neighbours(empty, empty.astype(bool)), jnp.zeros((), bool), z, z, z)
-    dtype = x.dtype
-    radius = jnp.asarray(radius, dtype)
-    cs = grid.cell_size
 
-    # 1. cells (with a ghost layer), box test
+
+def _cells(x: Array, grid: CellGrid):
+    """Cell id of each point (with the ghost layer), the count of points outside the grid
+    box, the linear strides and the number of cells."""
+    n, d = x.shape
+    dtype, cs = x.dtype, grid.cell_size
     padded = [s + 2 for s in grid.shape]
     strides = [1]
     for a in range(1, d):
@@ -201,56 +189,58 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
         top = origin[a] + jnp.asarray(grid.shape[a] * cs, dtype)
         slack = 4 * jnp.finfo(dtype).eps * (jnp.abs(origin[a]) + jnp.abs(top))  # a few ulps
         inside = inside & (xa >= origin[a] - slack) & (xa <= top + slack)
-        s = (xa - origin[a]) / jnp.asarray(cs, dtype)
-        s = jnp.clip(jnp.where(jnp.isnan(s), 0.0, s), 0.0, grid.shape[a] - 1)
-        cid = cid + (jnp.floor(s).astype(jnp.int32) + 1) * strides[a]
-    outside = jnp.sum(~inside, dtype=jnp.int32)
+        t = (xa - origin[a]) / jnp.asarray(cs, dtype)
+        t = jnp.clip(jnp.where(jnp.isnan(t), 0.0, t), 0.0, grid.shape[a] - 1)
+        cid = cid + (jnp.floor(t).astype(jnp.int32) + 1) * strides[a]
+    return cid, jnp.sum(~inside, dtype=jnp.int32), strides, n_cells
 
-    # 2. sort by cell, cell starts
-    scid, order = _sort_by_cell(cid, n_cells)
-    start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
-    max_cell = jnp.max(start[1:] - start[:-1])
-    xs = [x[order, a] for a in range(d)]  # sorted coordinates, d x (N,)
-    q = lax.iota(jnp.int32, n)  # sorted position of each sorted particle
-    r2 = radius * radius
 
-    # 3. candidate strips -> bit words
-    window = 3 * cell_capacity
+def _strip_words(xq, cq, xs, start, strides, window: int, self_pos, radius):
+    """Bit words ``(R n_words, Q)`` of the candidates within ``radius`` of each query, and
+    the strip starts ``lo`` (R, Q). ``xq``/``xs``: query / sorted source coordinates (d x
+    arrays); ``cq`` the queries' cell ids; ``self_pos`` (Q,) the sorted position of the query
+    itself among the sources (excluded) or ``None``."""
+    nq, ns = cq.shape[0], xs[0].shape[0]
     n_words = -(-window // _WORD)
     offsets = _strip_offsets(strides)
-    lo = jnp.stack([start[scid + off - 1] for off in offsets])  # (R, N) strip starts
-    hi = jnp.minimum(jnp.stack([start[scid + off + 2] for off in offsets]), lo + window)
+    lo = jnp.stack([start[cq + off - 1] for off in offsets])  # (R, Q) strip starts
+    hi = jnp.minimum(jnp.stack([start[cq + off + 2] for off in offsets]), lo + window)
     trips = (jnp.max(hi - lo) + _UNROLL - 1) // _UNROLL  # chunks of the longest strip
+    r2 = radius * radius
 
     def chunk(j, words):
         r, t = j // trips, j % trips  # strip, chunk of _UNROLL candidates
         base = lo[r] + t * _UNROLL
         end = hi[r]
-        bits = jnp.zeros(n, jnp.uint32)
+        bits = jnp.zeros(nq, jnp.uint32)
         for u in range(_UNROLL):
             p = base + u
-            pc = jnp.minimum(p, n - 1)
-            d2 = sum((xs[k][pc] - xs[k]) ** 2 for k in range(d))
-            ok = (p < end) & (d2 < r2) & (pc != q)
+            pc = jnp.minimum(p, ns - 1)
+            d2 = sum((xs[k][pc] - xq[k]) ** 2 for k in range(len(xs)))
+            ok = (p < end) & (d2 < r2)
+            if self_pos is not None:
+                ok = ok & (pc != self_pos)
             bits = bits | (ok.astype(jnp.uint32) << u)
         w = r * n_words + (t * _UNROLL) // _WORD
         shift = ((t * _UNROLL) % _WORD).astype(jnp.uint32)
         return lax.dynamic_update_index_in_dim(words, words[w] | (bits << shift), w, 0)
 
     n_strips = len(offsets)
-    words = lax.fori_loop(0, n_strips * trips, chunk, jnp.zeros((n_strips * n_words, n), jnp.uint32))
+    words = lax.fori_loop(0, n_strips * trips, chunk, jnp.zeros((n_strips * n_words, nq), jnp.uint32))
+    return words, lo, n_words
 
-    # 4. compaction, in the original particle order
-    inv = jnp.zeros(n, jnp.int32).at[order].set(q)
-    words = words[:, inv]  # (R n_words, N)
-    lo = lo[:, inv]
+
+def _compact(words, lo, n_words: int, order, capacity: int, default):
+    """Slot ``s`` of each query holds its ``s``-th candidate (sources in original ids);
+    returns ``idx, mask`` (capacity, Q) and the candidate count (Q,)."""
+    nq, ns = words.shape[1], order.shape[0]
     bases = [lo[w // n_words] + (w % n_words) * _WORD for w in range(words.shape[0])]
     counts = lax.population_count(words).astype(jnp.int32)
     slot = lax.iota(jnp.int32, capacity)[:, None]
-    total = jnp.zeros(n, jnp.int32)
-    word = jnp.zeros((capacity, n), jnp.uint32)
-    before = jnp.zeros((capacity, n), jnp.int32)
-    base = jnp.zeros((capacity, n), jnp.int32)
+    total = jnp.zeros(nq, jnp.int32)
+    word = jnp.zeros((capacity, nq), jnp.uint32)
+    before = jnp.zeros((capacity, nq), jnp.int32)
+    base = jnp.zeros((capacity, nq), jnp.int32)
     for w in range(words.shape[0]):
         here = slot >= total[None, :]
         word = jnp.where(here, words[w][None, :], word)
@@ -258,11 +248,78 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
         base = jnp.where(here, bases[w][None, :], base)
         total = total + counts[w]
     mask = slot < total[None, :]
-    p = jnp.minimum(base + _select_bit(word, slot - before), n - 1)
-    idx = jnp.where(mask, order[p], lax.iota(jnp.int32, n)[None, :])
+    p = jnp.minimum(base + _select_bit(word, slot - before), ns - 1)
+    idx = jnp.where(mask, order[p], default[None, :])
+    return idx, mask, total
 
+
+def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
+    """Neighbour lists of the positions ``x`` (N, d), m: every ``j != i`` with
+    ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, in no particular order;
+    the other slots are masked and hold ``i``.
+
+    ``capacity`` and ``cell_capacity`` are static ints; ``radius`` (m) may be traced and must
+    not exceed ``grid.cell_size`` (else ``ValueError`` if concrete, ``overflow`` if traced).
+    jit-compatible; distances are computed in the dtype of ``x``.
+    """
+    x = jnp.asarray(x)
+    _check_args(x, grid, radius, capacity, cell_capacity)
+    n = x.shape[0]
+    if n == 0:
+        empty = jnp.zeros((capacity, 0), jnp.int32)
+        z = jnp.zeros((), jnp.int32)
+        return NeighbourSearch(Neighbours(empty, empty.astype(bool)), jnp.zeros((), bool), z, z, z)
+    radius = jnp.asarray(radius, x.dtype)
+    cid, outside, strides, n_cells = _cells(x, grid)
+    scid, order = _sort_by_cell(cid, n_cells)
+    start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
+    max_cell = jnp.max(start[1:] - start[:-1])
+    xs = [x[order, a] for a in range(x.shape[1])]  # sorted coordinates, d x (N,)
+    q = lax.iota(jnp.int32, n)  # sorted position of each sorted particle
+    # queries in the sorted order (neighbouring queries share candidates: cache friendly)
+    words, lo, n_words = _strip_words(xs, scid, xs, start, strides, 3 * cell_capacity, q, radius)
+    inv = jnp.zeros(n, jnp.int32).at[order].set(q)
+    idx, mask, total = _compact(words[:, inv], lo[:, inv], n_words, order, capacity, q)
     max_count = jnp.max(total)
-    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > cs)
+    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > grid.cell_size)
+    return NeighbourSearch(
+        neighbours=Neighbours(idx=idx, mask=mask),
+        overflow=overflow,
+        max_count=max_count,
+        max_cell_count=max_cell,
+        outside=outside,
+    )
+
+
+def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
+    """For each query point ``x`` (N, d), every source point ``sources`` (M, d) with
+    ``|y_k - x_i| < radius``, in the first slots of ``(capacity, N)`` (masked slots hold 0).
+
+    Used for the particle-facet lists (sources: facet centres). ``overflow``, ``max_count``,
+    ``max_cell_count`` (sources per cell) and ``outside`` (queries *or* sources outside
+    the grid box) mean what they mean for :func:`build`.
+    """
+    x, sources = jnp.asarray(x), jnp.asarray(sources)
+    _check_args(x, grid, radius, capacity, cell_capacity)
+    _check_args(sources, grid, radius, capacity, cell_capacity)
+    n, m = x.shape[0], sources.shape[0]
+    if n == 0 or m == 0:
+        idx = jnp.zeros((capacity, n), jnp.int32)
+        z = jnp.zeros((), jnp.int32)
+        return NeighbourSearch(Neighbours(idx, idx.astype(bool)), jnp.zeros((), bool), z, z, z)
+    radius = jnp.asarray(radius, x.dtype)
+    cid_s, out_s, strides, n_cells = _cells(sources.astype(x.dtype), grid)
+    cid_q, out_q, _, _ = _cells(x, grid)
+    scid, order = _sort_by_cell(cid_s, n_cells)
+    start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
+    max_cell = jnp.max(start[1:] - start[:-1])
+    xs = [sources[order, a].astype(x.dtype) for a in range(x.shape[1])]
+    xq = [x[:, a] for a in range(x.shape[1])]
+    words, lo, n_words = _strip_words(xq, cid_q, xs, start, strides, 3 * cell_capacity, None, radius)
+    idx, mask, total = _compact(words, lo, n_words, order, capacity, jnp.zeros(n, jnp.int32))
+    max_count = jnp.max(total)
+    outside = out_s + out_q
+    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > grid.cell_size)
     return NeighbourSearch(
         neighbours=Neighbours(idx=idx, mask=mask),
         overflow=overflow,

@@ -51,6 +51,16 @@ class WendlandC2(eqx.Module):
             return self._sigma(h) / h * (-3.0 * q * t**2)
         return self._sigma(h) / h * (-5.0 * q * t**3)
 
+    def g(self, r: Array, h) -> Array:
+        """``G(r) = -(dW/dr)/r >= 0`` (m^-(dim+2)), finite at ``r = 0``, zero beyond ``2h``.
+
+        ``grad_i W_ij = G(r_ij) (x_j - x_i)``: the pair passes need no division by ``r``.
+        """
+        t = jnp.maximum(1.0 - 0.5 * (r / h), 0.0)
+        if self.dim == 1:
+            return self._sigma(h) / (h * h) * (3.0 * t**2)
+        return self._sigma(h) / (h * h) * (5.0 * t**3)
+
 
 def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     """Lattice gradient factor ``beta`` of a full, regular lattice of spacing ``dx``.

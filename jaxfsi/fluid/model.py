@@ -7,6 +7,7 @@ from __future__ import annotations
 import equinox as eqx
 from jax import Array
 
+from .correction import AbstractCorrection, NoCorrection
 from .eos import AbstractEOS
 from .kernel import WendlandC2
 from .reconstruction import MUSCL, AbstractReconstruction
@@ -25,6 +26,8 @@ class SPHALE(eqx.Module):
         reconstruction: :class:`FirstOrder` or :class:`MUSCL`.
         wall_weight: :class:`LatticeWallWeight` (default) or :class:`KernelWallWeight`.
         mass_flux: keep the Riemann solver's mass flux ``rho_E (u_E - u_bar)`` (default True).
+        correction: :class:`NoCorrection` (default, conservative) or
+            :class:`KernelRenormalisation` (exact hydrostatics next to walls, 2-D scenes).
     """
 
     eos: AbstractEOS
@@ -35,6 +38,7 @@ class SPHALE(eqx.Module):
     reconstruction: AbstractReconstruction = MUSCL()
     wall_weight: AbstractWallWeight = LatticeWallWeight()
     mass_flux: bool = eqx.field(static=True, default=True)
+    correction: AbstractCorrection = NoCorrection()
 
     @property
     def dim(self) -> int:

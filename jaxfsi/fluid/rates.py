@@ -7,7 +7,7 @@ slot-major neighbour list.
     d(m v)_i/dt  = - omega_i sum_j omega_j 2 [rho_E v_E (u_E - u_bar) + p_E e_ij] (e_ij . grad_i W_ij)
                    - omega_i sum_k s_k 2 w_ik p_E,ik n_k + m_i g
 
-with ``grad_i W_ij = W'(r) (x_i - x_j)/r / beta``. A stage is split in two so that the
+with ``grad_i W_ij = W'(r) (x_i - x_j)/r / beta = G(r) (x_j - x_i)``. A stage is split in two so that the
 coupling can solve for the wall between them: :func:`particle_fields` +
 :func:`facet_relation` (no wall velocity needed), then :func:`stage_rates` for given facet normal
 velocities.
@@ -20,12 +20,12 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from . import correction
 from .model import SPHALE
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
-from .vec import dot, matvec, norm
-from .walls import WallRelation, facet_distance, wall_relation
+from .walls import FacetSlots, WallRelation, dense_slots, normal_velocity, slot_geometry, wall_relation
 
 
 class ParticleFields(eqx.Module):
@@ -34,9 +34,10 @@ class ParticleFields(eqx.Module):
     rho: Array  # (N,) kg/m^3
     p: Array  # (N,) Pa
     z: Array  # (N,) impedance rho c, Pa s/m
-    grad_rho: Array  # (N, d) kg/m^4
+    grad_p: Array  # (N, d) Pa/m
     grad_v: Array  # (N, d, d) grad_v[i, a, b] = d v_a / d x_b, 1/s
     deficit: Array  # (N, d) kernel deficit sum_j omega_j grad_i W_ij, 1/m
+    tensor: Array | None  # (N, d, d) B_i = sum_j omega_j grad_i W_ij (x) (x_j - x_i), if the correction needs it
 
 
 class Rates(eqx.Module):
@@ -49,15 +50,22 @@ class Rates(eqx.Module):
     wall_x: Array  # (P, d) velocity of the pressure facets, m/s
 
 
-def _slot_pair(model: SPHALE, x: Array, nbr: Neighbours, s):
-    """Pair geometry of neighbour slot ``s``: ``j`` (N,), ``rel = x_j - x_i`` (N, d),
-    ``e_ij`` (N, d) and ``F = e_ij . grad_i W_ij`` (N,) >= 0 (zero where the slot is empty)."""
+def _columns(a: Array) -> list[Array]:
+    """The components of (N, d) as ``d`` arrays (N,): the pair passes gather each field
+    from its own 1-D array (the layout the performance notes measured fastest)."""
+    return [a[:, k] for k in range(a.shape[1])]
+
+
+def _slot_pair(model: SPHALE, xc: list[Array], nbr: Neighbours, s):
+    """Pair geometry of neighbour slot ``s``: ``j`` (N,), ``rel = x_j - x_i`` (d x (N,)),
+    ``r`` (N,) and ``G = -W'(r)/(r beta)`` (N,) >= 0 (zero where the slot is empty), so that
+    ``grad_i W_ij = G rel`` and ``e_ij . grad_i W_ij = G r``."""
     j = nbr.idx[s]
-    rel = x[j] - x
-    r = norm(rel)
-    e = rel / jnp.where(r > 0.0, r, 1.0)[:, None]
-    f = jnp.where(nbr.mask[s], -model.kernel.dw(r, model.h) / model.beta, 0.0)
-    return j, rel, e, f
+    rel = [c[j] - c for c in xc]
+    sq = sum(c * c for c in rel)
+    r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)
+    g = jnp.where(nbr.mask[s], model.kernel.g(r, model.h) / model.beta, 0.0)
+    return j, rel, r, g
 
 
 def _over_slots(nbr: Neighbours, body, init):
@@ -71,61 +79,136 @@ def _over_slots(nbr: Neighbours, body, init):
 
 
 def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> ParticleFields:
-    """First pass of a stage: EOS, SPH gradients and the kernel deficit."""
+    """First pass of a stage: EOS, SPH gradients of ``p`` and ``v`` and the kernel deficit."""
     rho = state.rho
     p = model.eos.pressure(rho)
     z = rho * model.eos.sound_speed(rho)
     n, d = state.x.shape
+    xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
+
+    tensor = model.correction.needs_tensor
+    pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
     def body(s, acc):
-        deficit, grad_rho, grad_v = acc
-        j, _, e, f = _slot_pair(model, state.x, nbr, s)
-        grad_w = (state.omega[j] * f)[:, None] * e  # omega_j grad_i W_ij (points to j)
-        deficit = deficit + grad_w
-        grad_rho = grad_rho + (rho[j] - rho)[:, None] * grad_w
-        grad_v = grad_v + (state.v[j] - state.v)[:, :, None] * grad_w[:, None, :]
-        return deficit, grad_rho, grad_v
+        deficit, grad_p, grad_v, b_sym = acc
+        j, rel, _, g = _slot_pair(model, xc, nbr, s)
+        wg = omega[j] * g
+        gw = [wg * c for c in rel]  # omega_j grad_i W_ij (points to j)
+        dp = p[j] - p
+        deficit = tuple(deficit[a] + gw[a] for a in range(d))
+        grad_p = tuple(grad_p[a] + dp * gw[a] for a in range(d))
+        dv = [vc[a][j] - vc[a] for a in range(d)]
+        grad_v = tuple(grad_v[a * d + b] + dv[a] * gw[b] for a in range(d) for b in range(d))
+        if tensor:
+            b_sym = tuple(b_sym[k] + gw[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
+        return deficit, grad_p, grad_v, b_sym
 
-    zeros = jnp.zeros((n, d), dtype=state.x.dtype)
-    deficit, grad_rho, grad_v = _over_slots(nbr, body, (zeros, zeros, jnp.zeros((n, d, d), dtype=state.x.dtype)))
-    return ParticleFields(rho=rho, p=p, z=z, grad_rho=grad_rho, grad_v=grad_v, deficit=deficit)
+    zero = jnp.zeros(n, dtype=state.x.dtype)
+    init = ((zero,) * d, (zero,) * d, (zero,) * (d * d), (zero,) * (len(pairs_ab) if tensor else 0))
+    deficit, grad_p, grad_v, b_sym = _over_slots(nbr, body, init)
+    grad_p = jnp.stack(grad_p, axis=1)
+    grad_v = jnp.stack(grad_v, axis=1).reshape(n, d, d)
+    b = None
+    if tensor:
+        entry = dict(zip(pairs_ab, b_sym))
+        b = jnp.stack([jnp.stack([entry[min(a, b), max(a, b)] for b in range(d)], -1) for a in range(d)], -2)
+    return ParticleFields(
+        rho=rho,
+        p=p,
+        z=z,
+        grad_p=grad_p,
+        grad_v=grad_v,
+        deficit=jnp.stack(deficit, axis=1),
+        tensor=b,
+    )
 
 
-def facet_relation(model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets) -> WallRelation:
-    """The fluid's facet relation (seed eq. 3) for the current particles and facets."""
-    r = facet_distance(state.x, facets)
-    w = model.wall_weight(model.kernel, model.h, r, facets, fields.deficit)
-    return wall_relation(w, state.omega, fields.p, fields.z, state.v, facets)
+def facet_relation(
+    model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets, slots: FacetSlots | None = None
+) -> WallRelation:
+    """The fluid's facet relation (seed eq. 3) for the current particles and facets.
+
+    ``slots`` lists the facets each particle sees; ``None`` means all of them (1-D)."""
+    if slots is None:
+        slots = dense_slots(state.x.shape[0], facets.count)
+    geom = slot_geometry(state.x, facets, slots)
+    w = model.wall_weight(model.kernel, model.h, geom, fields.deficit)
+    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
 
 
-def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours):
-    """Interior fluxes: the mass and momentum rates (N,), (N, d)."""
-    eos, rec = model.eos, model.reconstruction
+def _correction(model: SPHALE, fields: ParticleFields, relation: WallRelation) -> Array | None:
+    """The model's gradient correction ``C_i`` (N, d, d) at this stage, or None."""
+    if not model.correction.needs_tensor:
+        return None
+    g = relation.geom
+    d = len(g.n)
+    sw = g.s * jnp.where(g.mask, model.kernel.w(g.r, model.h), 0.0)
+    wall_m = jnp.stack([jnp.stack([jnp.sum(sw * g.n[a] * g.n[b], 0) for b in range(d)], -1) for a in range(d)], -2)
+    return model.correction.matrix(fields.tensor, wall_m)
+
+
+def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, c: Array | None):
+    """Interior fluxes: the mass and momentum rates (N,), (N, d).
+
+    MUSCL reconstructs ``p`` and ``v`` at the pair midpoint; the acoustic solver uses the
+    particles' impedances, and the star density of the mass flux is the pair's linearised
+    EOS ``rho_E = rho_bar + (p_E - p_bar)/(c_i c_j)`` (exact for the linear EOS), so no EOS
+    call is made per pair.
+    """
+    rec = model.reconstruction
+    n, d = state.x.shape
+    xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
+    rho, p, z = fields.rho, fields.p, fields.z
+    grad_p, grad_v = fields.grad_p, fields.grad_v
+    if c is not None:  # corrected gradients for the reconstruction
+        grad_p = correction.apply(c, grad_p)
+        grad_v = jnp.stack([correction.apply(c, grad_v[:, a, :]) for a in range(d)], axis=1)
+    gp = _columns(grad_p)
+    gv = [[grad_v[:, a, b] for b in range(d)] for a in range(d)]
 
     def body(s, acc):
         dmass, dmv = acc
-        j, rel, e, f = _slot_pair(model, state.x, nbr, s)
-        v_i, v_j = state.v, state.v[j]
+        j, rel, r, g = _slot_pair(model, xc, nbr, s)
+        v_j = [c[j] for c in vc]
+        p_j, z_j = p[j], z[j]
         if rec.needs_gradients:
-            rho_l, rho_r = rec.faces(fields.rho, dot(fields.grad_rho, rel), fields.rho[j], dot(fields.grad_rho[j], rel))
-            v_l, v_r = rec.faces(v_i, matvec(fields.grad_v, rel), v_j, matvec(fields.grad_v[j], rel))
+            slope_i = sum(gp[a] * rel[a] for a in range(d))
+            slope_j = sum(gp[a][j] * rel[a] for a in range(d))
+            p_l, p_r = rec.faces(p, slope_i, p_j, slope_j)
+            v_l, v_r = [], []
+            for a in range(d):
+                si = sum(gv[a][b] * rel[b] for b in range(d))
+                sj = sum(gv[a][b][j] * rel[b] for b in range(d))
+                vl, vr = rec.faces(vc[a], si, v_j[a], sj)
+                v_l.append(vl)
+                v_r.append(vr)
         else:
-            rho_l, rho_r, v_l, v_r = fields.rho, fields.rho[j], v_i, v_j
-        p_l, p_r = eos.pressure(rho_l), eos.pressure(rho_r)
-        z_l, z_r = rho_l * eos.sound_speed(rho_l), rho_r * eos.sound_speed(rho_r)
-        u_e, p_e = acoustic(z_l, dot(v_l, e), p_l, z_r, dot(v_r, e), p_r)
-        w2 = 2.0 * state.omega * state.omega[j] * f  # 2 omega_i omega_j F_ij
-        mom = p_e[:, None] * e
+            p_l, p_r, v_l, v_r = p, p_j, vc, v_j
+        inv_r = jnp.where(r > 0.0, 1.0 / jnp.where(r > 0.0, r, 1.0), 0.0)
+        e = [c * inv_r for c in rel]
+        u_l = sum(v_l[a] * e[a] for a in range(d))
+        u_r = sum(v_r[a] * e[a] for a in range(d))
+        u_e, p_e = acoustic(z, u_l, p_l, z_j, u_r, p_r)
+        w2 = 2.0 * omega * omega[j] * g  # 2 omega_i omega_j G_ij
+        mom = [(p_e - p) * c for c in rel]  # (p_E - p_i) e_ij (e_ij . grad W) / G; p_i d_i apart
         if model.mass_flux:
-            u_bar = 0.5 * dot(v_i + v_j, e)
-            v_mean = 0.5 * (v_l + v_r)
-            v_e = (u_e - dot(v_mean, e))[:, None] * e + v_mean
-            mass_flux = eos.density(p_e) * (u_e - u_bar)
-            mom = mom + mass_flux[:, None] * v_e
-            dmass = dmass - w2 * mass_flux
-        return dmass, dmv - w2[:, None] * mom
+            rho_j = rho[j]
+            u_bar = 0.5 * sum((vc[a] + v_j[a]) * e[a] for a in range(d))
+            v_mean = [0.5 * (v_l[a] + v_r[a]) for a in range(d)]
+            u_mean = sum(v_mean[a] * e[a] for a in range(d))
+            c2 = (z * z_j) / (rho * rho_j)
+            rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) / c2
+            flux = rho_e * (u_e - u_bar) * r  # rho_E (u_E - u_bar) (e . grad W)/G
+            mom = [mom[a] + flux * ((u_e - u_mean) * e[a] + v_mean[a]) for a in range(d)]
+            dmass = dmass - w2 * flux
+        return dmass, tuple(dmv[a] - w2 * mom[a] for a in range(d))
 
-    return _over_slots(nbr, body, (jnp.zeros_like(state.mass), jnp.zeros_like(state.v)))
+    zero = jnp.zeros(n, dtype=state.x.dtype)
+    dmass, dmv = _over_slots(nbr, body, (zero, (zero,) * d))
+    # sum_j omega_j 2 p_E grad W = 2 p_i d_i + sum_j omega_j 2 (p_E - p_i) grad W: the
+    # correction acts on the gradient part only (jaxfsi/fluid/correction.py)
+    dmv = correction.apply(c, jnp.stack(dmv, axis=1))
+    return dmass, dmv - (2.0 * omega * p)[:, None] * fields.deficit
 
 
 def stage_rates(
@@ -144,16 +227,18 @@ def stage_rates(
     (their velocity is the rate of ``state.wall_x``). Returns the rates and the facet
     pressures ``p_k`` (K,), Pa; the force of the fluid on facet ``k`` is ``p_k s_k n_k``.
     """
-    dmass, dmv = _pair_flux(model, state, fields, nbr)
-    w = relation.w
-    u_n = dot(state.v[:, None, :], facets.n[None, :, :])  # (N, K)
-    p_e = wall_pressure(fields.p[:, None], fields.z[:, None], u_n, v_fb[None, :])
-    sw = 2.0 * w * facets.s[None, :]
-    div_v = sum(fields.grad_v[:, a, a] for a in range(state.x.shape[1]))
-    domega = state.omega * (div_v + jnp.sum(sw * (v_fb[None, :] - u_n), axis=1))
-    wall_force = jnp.sum((sw * p_e)[:, :, None] * facets.n[None, :, :], axis=1)
+    dmass, dmv = _pair_flux(model, state, fields, nbr, _correction(model, fields, relation))
+    d = state.x.shape[1]
+    w, geom, slots = relation.w, relation.geom, relation.slots
+    u_n = normal_velocity(state.v, geom)  # (S_w, N)
+    v_slot = slots.gather(v_fb)
+    p_e = wall_pressure(fields.p[None, :], fields.z[None, :], u_n, v_slot)
+    sw = 2.0 * w * geom.s
+    div_v = sum(fields.grad_v[:, a, a] for a in range(d))
+    domega = state.omega * (div_v + jnp.sum(sw * (v_slot - u_n), axis=0))
+    wall_force = jnp.stack([jnp.sum(sw * p_e * geom.n[a], axis=0) for a in range(d)], axis=1)
     dmv = dmv - state.omega[:, None] * wall_force + state.mass[:, None] * model.gravity
-    p_k = jnp.sum(2.0 * state.omega[:, None] * w * p_e, axis=0)
+    p_k = slots.facet_sum(2.0 * state.omega[None, :] * w * p_e, facets.count)
     wall_v = v_fb[pressure_facets, None] * facets.n[pressure_facets]
     return Rates(x=state.v, mv=dmv, omega=domega, mass=dmass, wall_x=wall_v), p_k
 

@@ -1,4 +1,5 @@
-"""Wall facets in the fluid: wall weights, the fluid's facet relation (seed eqs. 1-3).
+"""Wall facets in the fluid: particle-facet slots, wall weights, the fluid's facet relation
+(seed eqs. 1-3).
 
 For particle ``i`` and facet ``k`` with wall weight ``w_ik`` (``W_ik`` in the seed):
 
@@ -7,18 +8,26 @@ For particle ``i`` and facet ``k`` with wall weight ``w_ik`` (``W_ik`` in the se
     K_fc,k v_fb,k + p_k = g_f,k,  K_fc,k = sum_i 2 omega_i rho_i c_i w_ik,
                                   g_f,k  = sum_i 2 omega_i (p_i + rho_i c_i v_i . n_k) w_ik   (eq. 3)
 
-Wall weights (a typed option of the model):
+**Layout.** A particle sees its facets through :class:`FacetSlots` ``(S_w, N)``: slot ``s``
+of particle ``i`` names a facet ``idx[s, i]`` (valid where ``mask``). The few facets of a
+1-D scene use the *dense* slots (slot ``s`` is facet ``s`` for every particle); 2-D scenes
+get them from the cell-list search (:func:`jaxfsi.fluid.cells.build_cross`). Per-facet sums
+(``K_fc``, ``g_f``, ``p_k``) are a sum over the slot axis (dense) or a ``segment_sum``.
+
+**Wall weights** (a typed option of the model):
 
 - :class:`KernelWallWeight`: the seed's ``w_ik = W(|x_i - x_k|)``. The wall identity
   ``sum_j omega_j grad_i W_ij + sum_k s_k w_ik n_k = 0`` then holds only to ~2 % on a
   lattice and ``2p`` times the residual accelerates a still fluid.
-- :class:`LatticeWallWeight` (default): ``w_ik = max(0, -n_k . d_i) W_ik / sum_k' s_k' W_ik'``
-  with the particle's kernel deficit ``d_i = sum_j omega_j grad_i W_ij``. For a particle that
-  sees one wall (or several parallel facets) the identity is exact, so a still fluid stays
-  still; the deficit is shared among a particle's facets in proportion to ``s_k W_ik``.
-  ``docs/theory.md`` derives it.
-
-The facet arrays are dense ``(N, K)``: right for the few facets of 1-D scenes.
+- :class:`LatticeWallWeight` (default): ``w_ik = W_ik max(0, lambda_i . n_k)`` where
+  ``lambda_i`` solves ``M_i lambda_i = -d_i`` with the kernel deficit
+  ``d_i = sum_j omega_j grad_i W_ij`` and ``M_i = sum_k s_k W_ik n_k n_k^T`` (d x d).
+  Then ``sum_k s_k w_ik n_k = -d_i`` exactly wherever the clamp is inactive: the identity
+  holds and a still fluid stays still. Next to one flat wall ``M_i`` has rank one and this
+  is ``w_ik = max(0, -n . d_i) W_ik / sum_k s_k W_ik`` (the 1-D form); the tangential part
+  of ``d_i`` (a free surface meeting the wall) is not the wall's and is left alone (the
+  pseudo-inverse drops the null direction of ``M_i``). At a corner ``M_i`` is regular and
+  the deficit is shared between the two walls. ``docs/theory.md`` §1.4 derives it.
 """
 
 from __future__ import annotations
@@ -26,47 +35,140 @@ from __future__ import annotations
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from .kernel import WendlandC2
 from .state import WallFacets
-from .vec import dot, norm
+
+#: relative eigenvalue below which a direction of ``M_i`` counts as absent (smooth filter)
+RANK_TOLERANCE = 1e-3
 
 
-def facet_distance(x: Array, facets: WallFacets) -> Array:
-    """Distance (m) of each particle to each facet centre, shape (N, K), NaN-safe."""
-    return norm(x[:, None, :] - facets.x[None, :, :])
+class FacetSlots(eqx.Module):
+    """The facets each particle sees: ``idx`` (S_w, N) facet index, ``mask`` (S_w, N).
+
+    ``dense`` (static): slot ``s`` is facet ``s`` for every particle (``S_w`` = facet count).
+    """
+
+    idx: Array
+    mask: Array
+    dense: bool = eqx.field(static=True, default=False)
+
+    @property
+    def slots(self) -> int:
+        return self.idx.shape[0]
+
+    def gather(self, values: Array) -> Array:
+        """Per-facet ``values`` (K,) at every slot, (S_w, N)."""
+        if self.dense:
+            return jnp.broadcast_to(values[:, None], self.idx.shape)
+        return values[self.idx]
+
+    def facet_sum(self, values: Array, n_facets: int) -> Array:
+        """Sum of per-slot ``values`` (S_w, N) into their facets, (K,)."""
+        values = jnp.where(self.mask, values, 0.0)
+        if self.dense:
+            return jnp.sum(values, axis=1)
+        return jax.ops.segment_sum(values.ravel(), self.idx.ravel(), num_segments=n_facets)
+
+
+def dense_slots(n_particles: int, n_facets: int) -> FacetSlots:
+    """Every particle sees every facet (the 1-D scenes' few facets)."""
+    idx = np.broadcast_to(np.arange(n_facets, dtype=np.int32)[:, None], (n_facets, n_particles))
+    return FacetSlots(idx=jnp.asarray(idx), mask=jnp.ones((n_facets, n_particles), bool), dense=True)
+
+
+class SlotGeometry(eqx.Module):
+    """Particle-facet geometry per slot, all (S_w, N): distance (m), facet normal components
+    (``d`` arrays), facet measure ``s`` and the slot mask (weights are zero where masked)."""
+
+    r: Array
+    n: tuple[Array, ...]
+    s: Array
+    mask: Array
+
+
+def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeometry:
+    """Distances and facet data per slot for particle positions ``x`` (N, d)."""
+    d = x.shape[1]
+    rel = [slots.gather(facets.x[:, a]) - x[None, :, a] for a in range(d)]
+    sq = sum(c * c for c in rel)
+    safe = jnp.where(sq > 0.0, sq, 1.0)
+    r = jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
+    n = tuple(slots.gather(facets.n[:, a]) for a in range(d))
+    return SlotGeometry(r=r, n=n, s=slots.gather(facets.s), mask=slots.mask)
 
 
 class AbstractWallWeight(eqx.Module):
     @abc.abstractmethod
-    def __call__(self, kernel: WendlandC2, h, r: Array, facets: WallFacets, deficit: Array) -> Array:
-        """Wall weights ``w_ik`` (m^-d), shape (N, K)."""
+    def __call__(self, kernel: WendlandC2, h, geom: SlotGeometry, deficit: Array) -> Array:
+        """Wall weights ``w_ik`` (m^-d) per slot, (S_w, N), zero on masked slots.
+
+        ``deficit`` is the kernel deficit ``d_i`` (N, d), 1/m."""
 
 
 class KernelWallWeight(AbstractWallWeight):
     """The seed's wall weight ``W(|x_i - x_k|, h)``."""
 
-    def __call__(self, kernel, h, r, facets, deficit):
-        return kernel.w(r, h)
+    def __call__(self, kernel, h, geom, deficit):
+        return jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)
+
+
+def _filtered_solve(m: list[list[Array]], rhs: list[Array]) -> list[Array]:
+    """``M^+ rhs`` for symmetric positive semi-definite ``M`` (d x d, d = 1 or 2, entries
+    (N,)): exact inverse on the leading eigen-direction, and ``mu/(mu^2 + (tol mu_1)^2)``
+    on the second (smooth pseudo-inverse: 1/mu where well conditioned, 0 where absent)."""
+    if len(rhs) == 1:
+        a = m[0][0]
+        return [jnp.where(a > 0.0, rhs[0] / jnp.where(a > 0.0, a, 1.0), 0.0)]
+    a, b, c = m[0][0], m[0][1], m[1][1]
+    mean, dif = 0.5 * (a + c), 0.5 * (a - c)
+    rad2 = dif * dif + b * b
+    rad = jnp.sqrt(jnp.where(rad2 > 0.0, rad2, 1.0)) * (rad2 > 0.0)
+    mu1, mu2 = mean + rad, jnp.maximum(mean - rad, 0.0)
+    tol = RANK_TOLERANCE * mu1
+    safe1 = jnp.where(mu1 > 0.0, mu1, 1.0)
+    f1 = jnp.where(mu1 > 0.0, 1.0 / safe1, 0.0)
+    f1 = jnp.where(jnp.isfinite(f1), f1, 0.0)  # mu1 denormal: 1/mu1 overflows
+    den = mu2 * mu2 + tol * tol  # may underflow to 0 for a facet at the edge of the support
+    f2 = jnp.where(den > 0.0, mu2 / jnp.where(den > 0.0, den, 1.0), 0.0)
+    # projector on the leading direction: (M - mu2 I)/(mu1 - mu2); isotropic M: half-half
+    gap = mu1 - mu2
+    iso = gap <= 1e-6 * mu1
+    sg = jnp.where(iso, 1.0, gap)
+    p00 = jnp.where(iso, 0.5, (a - mu2) / sg)
+    p01 = jnp.where(iso, 0.0, b / sg)
+    p11 = jnp.where(iso, 0.5, (c - mu2) / sg)
+    f2 = jnp.where(iso, f1, f2)
+    q00, q01, q11 = 1.0 - p00, -p01, 1.0 - p11
+    i00 = f1 * p00 + f2 * q00
+    i01 = f1 * p01 + f2 * q01
+    i11 = f1 * p11 + f2 * q11
+    return [i00 * rhs[0] + i01 * rhs[1], i01 * rhs[0] + i11 * rhs[1]]
 
 
 class LatticeWallWeight(AbstractWallWeight):
-    """Lattice-consistent wall weight built from the particle's kernel deficit."""
+    """Lattice-consistent wall weight built from the particle's kernel deficit (module doc)."""
 
-    def __call__(self, kernel, h, r, facets, deficit):
-        wk = kernel.w(r, h)  # (N, K)
-        total = jnp.sum(wk * facets.s[None, :], axis=1, keepdims=True)
-        share = wk / jnp.where(total > 0.0, total, 1.0)
-        normal_deficit = -dot(deficit[:, None, :], facets.n[None, :, :])
-        return jnp.maximum(normal_deficit, 0.0) * share
+    def __call__(self, kernel, h, geom, deficit):
+        d = deficit.shape[1]
+        wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
+        sw = geom.s * wk
+        m = [[jnp.sum(sw * geom.n[a] * geom.n[b], axis=0) for b in range(d)] for a in range(d)]
+        lam = _filtered_solve(m, [-deficit[:, a] for a in range(d)])
+        ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
+        return wk * jnp.maximum(ln, 0.0)
 
 
 class WallRelation(eqx.Module):
     """The fluid's facet relation ``K v_fb + p = g`` (seed eq. 3) and the weights behind it."""
 
-    w: Array  # (N, K) wall weights
+    w: Array  # (S_w, N) wall weights per slot
+    slots: FacetSlots
+    geom: SlotGeometry
     K: Array  # (K,) Pa s/m
     g: Array  # (K,) Pa
 
@@ -75,17 +177,25 @@ class WallRelation(eqx.Module):
         return self.g - self.K * v_fb
 
     def velocity(self, p: Array) -> Array:
-        """Facet normal velocity (m/s) at which the facet pressure is ``p`` (Pa)."""
-        return (self.g - p) / self.K
+        """Facet normal velocity (m/s) at which the facet pressure is ``p`` (Pa); a facet
+        that no particle sees (``K = 0``) gets zero."""
+        safe = jnp.where(self.K > 0.0, self.K, 1.0)
+        return jnp.where(self.K > 0.0, (self.g - p) / safe, 0.0)
 
 
-def wall_relation(w: Array, omega: Array, p: Array, z: Array, v: Array, facets: WallFacets) -> WallRelation:
+def normal_velocity(v: Array, geom: SlotGeometry) -> Array:
+    """``v_i . n_k`` per slot, (S_w, N)."""
+    return sum(v[None, :, a] * geom.n[a] for a in range(v.shape[1]))
+
+
+def wall_relation(
+    w: Array, geom: SlotGeometry, slots: FacetSlots, omega: Array, p: Array, z: Array, v: Array, n_facets: int
+) -> WallRelation:
     """Assemble ``K_fc`` and ``g_f`` (seed eq. 3) from the particle fields.
 
-    Shapes: ``w`` (N, K), ``omega, p, z`` (N,), ``v`` (N, d).
+    Shapes: ``w`` (S_w, N), ``omega, p, z`` (N,), ``v`` (N, d).
     """
-    u_n = dot(v[:, None, :], facets.n[None, :, :])  # (N, K): v_i . n_k
-    two_w = 2.0 * omega[:, None] * w
-    k_fc = jnp.sum(two_w * z[:, None], axis=0)
-    g_f = jnp.sum(two_w * (p[:, None] + z[:, None] * u_n), axis=0)
-    return WallRelation(w=w, K=k_fc, g=g_f)
+    two_w = 2.0 * omega[None, :] * w
+    k_fc = slots.facet_sum(two_w * z[None, :], n_facets)
+    g_f = slots.facet_sum(two_w * (p[None, :] + z[None, :] * normal_velocity(v, geom)), n_facets)
+    return WallRelation(w=w, slots=slots, geom=geom, K=k_fc, g=g_f)

@@ -5,26 +5,52 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-from . import shock_1d
+import jax
+
+from . import dam_break, shock_1d, still_tank
+from .params import Precision
 
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
+    """A scene. ``kind`` picks the runner: ``"coupled"`` (:func:`jaxfsi.runner.run_scene`,
+    fluid + solid, 1-D) or ``"fluid"`` (:func:`jaxfsi.runner_fluid.run_fluid_scene`, a 2-D
+    fluid in its rigid tank); the signatures below are those of each kind."""
+
     name: str
     summary: str
     params: type  # the parameter dataclass
-    build: Callable  # params -> (model, scheme, fluid0, solid0)
-    steps: Callable  # (params, scheme) -> number of macro steps
-    monitors: Callable  # records -> {name: series}
-    snapshot: Callable  # (model, state) -> {subdomain: {field: array}}
+    build: Callable  # coupled: params -> (model, scheme, fluid0, solid0); fluid: -> (FlowModel, SearchConfig, fluid0)
+    steps: Callable  # (params, scheme | FlowModel) -> number of (macro) steps
+    monitors: Callable | None = None  # coupled: records -> {name: series}
+    snapshot: Callable | None = None  # coupled: (model, state) -> {subdomain: {field: array}}
     reference_series: Callable | None = None  # (params, t) -> {name: series}
-    errors: Callable | None = None  # (params, series, reference) -> {name: value}
+    errors: Callable | None = None  # coupled: (params, series, reference); fluid: (params, series, reference, t)
     precision: Callable = lambda p: p.precision.value
+    kind: str = "coupled"
+    monitor: Callable | None = None  # fluid: params -> traced monitor(model, fluid) -> {name: scalar}
+    check: Callable | None = None  # fluid: (params, model, final fluid state) -> {name: value}
 
 
 def _steps_1d(p, scheme) -> int:
     n = p.t_end / float(scheme.dt_macro)
     return max(1, int(round(n)) if abs(n - round(n)) < 1e-6 * n else int(n) + 1)
+
+
+def _checked_fluid_build(build: Callable) -> Callable:
+    """``build`` after the run-level checks of a 2-D fluid scene (snapshots, float64 needs x64)."""
+
+    def checked(p):
+        if p.snapshots < 0:
+            raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
+        if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
+            raise ValueError(
+                "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
+                "jax.config.update('jax_enable_x64', True) first)"
+            )
+        return build(p)
+
+    return checked
 
 
 SCENES: dict[str, Scene] = {
@@ -38,6 +64,27 @@ SCENES: dict[str, Scene] = {
         snapshot=shock_1d.snapshot,
         reference_series=shock_1d.reference_series,
         errors=shock_1d.errors,
+    ),
+    still_tank.NAME: Scene(
+        name=still_tank.NAME,
+        summary="2-D water at rest in a closed rigid tank (hydrostatic pressure, no drift)",
+        params=still_tank.StillTankParams,
+        build=_checked_fluid_build(still_tank.build),
+        steps=still_tank.steps,
+        kind="fluid",
+        monitor=still_tank.monitor_fn,
+        check=still_tank.check,
+    ),
+    dam_break.NAME: Scene(
+        name=dam_break.NAME,
+        summary="2-D water column collapsing on a dry bed, against Martin & Moyce (1952)",
+        params=dam_break.DamBreakParams,
+        build=_checked_fluid_build(dam_break.build),
+        steps=dam_break.steps,
+        reference_series=dam_break.reference_series,
+        errors=dam_break.errors,
+        kind="fluid",
+        monitor=dam_break.monitor_fn,
     ),
 }
 

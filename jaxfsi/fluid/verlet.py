@@ -1,0 +1,152 @@
+"""Neighbour lists of a moving fluid, reused across steps with a Verlet skin.
+
+The particle-particle and particle-facet lists are built (cell list, O(N)) with the radius
+``2h + skin`` and reused while no particle has moved more than half the skin since the
+build: a pair closer than ``2h`` now was then closer than ``2h + skin``, so it is in the
+list (pairs in the list but beyond ``2h`` carry zero kernel weight). The check runs at the
+start of every step with the margin of that step's own motion; a rebuild happens inside the
+compiled step (``lax.cond``). Buffers have fixed capacities; ``overflow`` accumulates over
+a chunk and the host re-runs the chunk with larger buffers (:mod:`jaxfsi.fluid.flow`).
+
+``skin = 0`` rebuilds every step (the policy to compare against, benchmarks/fluid_2d.py).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jax import Array
+
+from . import cells
+from .neighbours import Neighbours
+from .walls import FacetSlots
+
+
+class SearchConfig(eqx.Module):
+    """Description of the neighbour search: everything but the grid origin is static
+    (changing it recompiles).
+
+    Attributes:
+        grid: the cell grid (cells of side >= ``radius``), covering every particle and facet.
+        support: kernel support ``2h``, m.
+        skin: Verlet skin, m (0: rebuild every step).
+        capacity: particle neighbour slots per particle.
+        cell_capacity: particles per cell.
+        facet_capacity: facet slots per particle.
+        facet_cell_capacity: facet centres per cell.
+    """
+
+    grid: cells.CellGrid
+    support: float = eqx.field(static=True)
+    skin: float = eqx.field(static=True)
+    capacity: int = eqx.field(static=True)
+    cell_capacity: int = eqx.field(static=True)
+    facet_capacity: int = eqx.field(static=True)
+    facet_cell_capacity: int = eqx.field(static=True)
+
+    @property
+    def capacities(self) -> tuple[int, int, int, int]:
+        return (self.capacity, self.cell_capacity, self.facet_capacity, self.facet_cell_capacity)
+
+    @property
+    def radius(self) -> float:
+        return self.support + self.skin
+
+    def grown(self, lists: NeighbourLists) -> SearchConfig:
+        """Capacities large enough for what ``lists`` found (+25 % slots, doubled cells)."""
+
+        def slots(cap, need):
+            return cap if need <= cap else max(cap + 1, math.ceil(1.25 * need))
+
+        def cell(cap, need):
+            while cap < need:
+                cap *= 2
+            return cap
+
+        return dataclasses.replace(
+            self,
+            capacity=slots(self.capacity, int(lists.max_count)),
+            cell_capacity=cell(self.cell_capacity, int(lists.max_cell_count)),
+            facet_capacity=slots(self.facet_capacity, int(lists.max_facet_count)),
+            facet_cell_capacity=cell(self.facet_cell_capacity, int(lists.max_facet_cell_count)),
+        )
+
+
+class NeighbourLists(eqx.Module):
+    """Both lists, the positions they were built at, and the status flags (read on the host)."""
+
+    pairs: Neighbours  # (S, N)
+    facets: FacetSlots  # (S_w, N)
+    x_ref: Array  # (N, d) positions at the last build, m
+    overflow: Array  # bool (): set if any build since the chunk start overflowed
+    incomplete: Array  # bool (): the lists in use overflowed (may miss neighbours)
+    outside: Array  # int32 (): particles outside the grid box at the worst build
+    max_count: Array  # int32 (): largest neighbour count seen
+    max_cell_count: Array
+    max_facet_count: Array
+    max_facet_cell_count: Array
+    builds: Array  # int32 (): number of builds (for the rebuild statistics)
+
+
+def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
+    """Fresh lists for particles ``x`` (N, d) and facet centres ``facet_x`` (K, d)."""
+    pp = cells.build(x, cfg.grid, cfg.radius, cfg.capacity, cfg.cell_capacity)
+    pf = cells.build_cross(x, facet_x, cfg.grid, cfg.radius, cfg.facet_capacity, cfg.facet_cell_capacity)
+    return NeighbourLists(
+        pairs=pp.neighbours,
+        facets=FacetSlots(idx=pf.neighbours.idx, mask=pf.neighbours.mask),
+        x_ref=x,
+        overflow=pp.overflow | pf.overflow,
+        incomplete=pp.overflow | pf.overflow,
+        outside=pp.outside,
+        max_count=pp.max_count,
+        max_cell_count=pp.max_cell_count,
+        max_facet_count=pf.max_count,
+        max_facet_cell_count=pf.max_cell_count,
+        builds=jnp.ones((), jnp.int32),
+    )
+
+
+def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
+    """``new`` lists with the flags accumulated over ``old``'s."""
+    return NeighbourLists(
+        pairs=new.pairs,
+        facets=new.facets,
+        x_ref=new.x_ref,
+        overflow=old.overflow | new.overflow,
+        incomplete=new.incomplete,
+        outside=jnp.maximum(old.outside, new.outside),
+        max_count=jnp.maximum(old.max_count, new.max_count),
+        max_cell_count=jnp.maximum(old.max_cell_count, new.max_cell_count),
+        max_facet_count=jnp.maximum(old.max_facet_count, new.max_facet_count),
+        max_facet_cell_count=jnp.maximum(old.max_facet_cell_count, new.max_facet_cell_count),
+        builds=old.builds + 1,
+    )
+
+
+def needs_rebuild(cfg: SearchConfig, lists: NeighbourLists, x: Array, step_motion) -> Array:
+    """True if the lists may miss a pair during the coming step: ``2 max|x - x_ref| +
+    2 step_motion >= skin`` (``step_motion``: bound on any particle's motion in the step, m)."""
+    dx = x - lists.x_ref
+    moved = jnp.sqrt(jnp.max(sum(dx[:, a] ** 2 for a in range(x.shape[1]))))
+    return 2.0 * (moved + step_motion) >= cfg.skin
+
+
+def refresh(cfg: SearchConfig, lists: NeighbourLists, x: Array, facet_x: Array, step_motion) -> NeighbourLists:
+    """The lists to use for the coming step: rebuilt if :func:`needs_rebuild`, else reused."""
+    return jax.lax.cond(
+        needs_rebuild(cfg, lists, x, step_motion),
+        lambda: _merge(lists, build(cfg, x, facet_x)),
+        lambda: lists,
+    )
+
+
+def clear_flags(lists: NeighbourLists) -> NeighbourLists:
+    """The same lists with the accumulated flags reset (at a chunk start); ``overflow``
+    restarts from the status of the lists in use, so reusing incomplete lists is flagged."""
+    zero = jnp.zeros((), jnp.int32)
+    return eqx.tree_at(lambda t: (t.overflow, t.outside, t.builds), lists, (lists.incomplete, zero, zero))

@@ -1,0 +1,91 @@
+"""Scene ``dam-break``: a water column ``a x 2a`` collapses on the dry bed of a closed rigid
+tank (physics.md §6.3/§6.4; Martin & Moyce 1952, ``n^2 = H/a = 2``).
+
+Monitored: ``front_position`` (m), the largest ``x`` of a particle within ``2 dx`` of the bed;
+the reference is Martin & Moyce's surge front in ``T = t sqrt(2 g / a)``, ``Z = z / a``
+(``../shared/design/reference/martin_moyce_1952_dam_break_front.tsv``, embedded in
+:mod:`jaxfsi.reference.martin_moyce`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..reference import martin_moyce
+from .params import Precision, param
+from .tank_2d import Fluid2DParams, TankParams, build_flow, fluid_group, n_steps, tank_group, validate_fluid
+
+NAME = "dam-break"
+
+
+@dataclasses.dataclass(frozen=True)
+class DamBreakParams:
+    fluid: Fluid2DParams = fluid_group()
+    tank: TankParams = tank_group()
+    column_width: float = param(0.146, "m", "initial column width a")
+    column_height: float = param(0.292, "m", "initial column height (2a for Martin & Moyce)")
+    t_end: float = param(0.3, "s", "physical time (T = 3 at 0.259 s for a = 0.146 m)")
+    snapshots: int = param(20, "-", "number of particle snapshots written (frames of the GIF)")
+    precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
+
+
+def validate(p: DamBreakParams) -> None:
+    validate_fluid(p.fluid, p.tank, p.t_end)
+    for name in ("column_width", "column_height"):
+        v = getattr(p, name)
+        if not 2 * p.fluid.dx <= v:
+            raise ValueError(f"{name} must be >= 2 fluid.dx (got {v})")
+    if p.column_width >= p.tank.width or p.column_height >= p.tank.height:
+        raise ValueError(
+            f"the column ({p.column_width} x {p.column_height}) must fit inside the tank "
+            f"({p.tank.width} x {p.tank.height})"
+        )
+
+
+def v_max(p: DamBreakParams) -> float:
+    """Shallow-water front speed ``2 sqrt(g H)`` (m/s): the fastest flow of the collapse."""
+    return 2.0 * float(np.sqrt(p.fluid.g * p.column_height))
+
+
+def build(p: DamBreakParams):
+    validate(p)
+    return build_flow(p.fluid, p.tank, [0.0, 0.0], [p.column_width, p.column_height], p.precision, 0.5 * v_max(p))
+
+
+def steps(p: DamBreakParams, model) -> int:
+    return n_steps(p.t_end, float(model.dt))
+
+
+def monitor_fn(p: DamBreakParams):
+    dx = p.fluid.dx
+
+    def monitor(model, fluid):
+        near_bed = fluid.x[:, 1] < 2.0 * dx
+        front = jnp.max(jnp.where(near_bed, fluid.x[:, 0], 0.0)) + 0.5 * dx
+        at_wall = jnp.max(jnp.where(fluid.x[:, 0] < 2.0 * dx, fluid.x[:, 1], 0.0)) + 0.5 * dx
+        return {"front_position": front, "water_height_at_wall": at_wall}
+
+    return monitor
+
+
+def reference_series(p: DamBreakParams, t: np.ndarray) -> dict[str, np.ndarray]:
+    """Martin & Moyce's front position at the times ``t`` (NaN outside their data)."""
+    return {"front_position": martin_moyce.front_position(t, p.column_width, p.fluid.g)}
+
+
+def errors(p: DamBreakParams, series: dict, ref: dict, t: np.ndarray, t_max_T: float = 3.0) -> dict:
+    """Largest relative front error against Martin & Moyce for ``T <= t_max_T`` (at their points)."""
+    tt, z = martin_moyce.data()
+    keep = tt <= t_max_T
+    t_data = tt[keep] / np.sqrt(2.0 * p.fluid.g / p.column_width)
+    sim = np.interp(t_data, t, series["front_position"]) / p.column_width
+    valid = t_data <= t[-1]
+    rel = np.abs(sim[valid] - z[keep][valid]) / z[keep][valid]
+    return {
+        "front_error_max_T_le_3": float(rel.max()) if rel.size else float("nan"),
+        "front_error_mean_T_le_3": float(rel.mean()) if rel.size else float("nan"),
+        "front_points_compared": int(valid.sum()),
+    }

@@ -1,0 +1,96 @@
+"""Scene ``still-tank``: water at rest in a closed rigid tank (physics.md §6.4).
+
+Checks that the 2-D fluid keeps a hydrostatic state: pressure ``rho0 g (H - y)`` below the
+surface layer, no drift, no particle leaving the tank. Monitored: ``max_speed`` (m/s),
+``bottom_pressure`` (Pa, mean over the particles of the bottom row) and ``surface_height`` (m).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+
+from .params import Precision, param
+from .tank_2d import (
+    Fluid2DParams,
+    TankParams,
+    build_flow,
+    n_steps,
+    pressure_field,
+    validate_fluid,
+)
+
+NAME = "still-tank"
+
+
+def _default_fluid():
+    return Fluid2DParams(dx=0.01, c0=20.0)  # c0 >= 10 sqrt(g H) = 17.2 m/s
+
+
+def _default_tank():
+    return TankParams(width=0.4, height=0.4)
+
+
+@dataclasses.dataclass(frozen=True)
+class StillTankParams:
+    fluid: Fluid2DParams = dataclasses.field(default_factory=_default_fluid, metadata={"group": True})
+    tank: TankParams = dataclasses.field(default_factory=_default_tank, metadata={"group": True})
+    depth: float = param(0.3, "m", "water depth H")
+    t_end: float = param(1.0, "s", "physical time")
+    snapshots: int = param(10, "-", "number of particle snapshots written")
+    precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
+
+
+def validate(p: StillTankParams) -> None:
+    validate_fluid(p.fluid, p.tank, p.t_end)
+    if not 2 * p.fluid.dx <= p.depth < p.tank.height:
+        raise ValueError(f"depth must be in [2 dx, tank.height) (got {p.depth})")
+
+
+def build(p: StillTankParams):
+    validate(p)
+    v_max = 0.1 * float(np.sqrt(p.fluid.g * p.depth))  # nothing should move
+    return build_flow(p.fluid, p.tank, [0.0, 0.0], [p.tank.width, p.depth], p.precision, v_max)
+
+
+def steps(p: StillTankParams, model) -> int:
+    return n_steps(p.t_end, float(model.dt))
+
+
+def monitor_fn(p: StillTankParams):
+    dx = p.fluid.dx
+
+    def monitor(model, fluid):
+        y = fluid.x[:, 1]
+        bottom = y < dx
+        pr = model.fluid.eos.pressure(fluid.rho)
+        return {
+            "bottom_pressure": jnp.sum(jnp.where(bottom, pr, 0.0)) / jnp.maximum(jnp.sum(bottom), 1),
+            "surface_height": jnp.max(y) + 0.5 * dx,
+        }
+
+    return monitor
+
+
+def check(p: StillTankParams, model, fluid) -> dict:
+    """The scene's acceptance numbers for a final state (relative to ``rho0 g H`` and ``sqrt(g H)``)."""
+    x = np.asarray(fluid.x, np.float64)
+    v = np.asarray(fluid.v, np.float64)
+    pr = pressure_field(model, fluid)
+    rho_g_h = p.fluid.rho0 * p.fluid.g * p.depth
+    exact = p.fluid.rho0 * p.fluid.g * (p.depth - x[:, 1])
+    h = p.fluid.h_factor * p.fluid.dx
+    below = x[:, 1] < p.depth - 3.0 * p.fluid.dx  # below the surface layer
+    err = np.abs(pr - exact)[below] / rho_g_h
+    bulk = below & (x[:, 0] > 2 * h) & (x[:, 0] < p.tank.width - 2 * h) & (x[:, 1] > 2 * h)
+    inside = (x[:, 0] > 0) & (x[:, 0] < p.tank.width) & (x[:, 1] > 0) & (x[:, 1] < p.tank.height)
+    return {
+        "pressure_error_max": float(err.max()),
+        "pressure_error_p99": float(np.percentile(err, 99)),
+        "pressure_error_rms": float(np.sqrt(np.mean(err**2))),
+        "pressure_error_max_away_from_walls": float((np.abs(pr - exact)[bulk] / rho_g_h).max()),
+        "max_speed_over_sqrt_gH": float(np.hypot(v[:, 0], v[:, 1]).max() / np.sqrt(p.fluid.g * p.depth)),
+        "particles_outside": int((~inside).sum()),
+    }

@@ -1,0 +1,186 @@
+"""2-D fluid scenes in a closed rigid tank: ``still-tank`` (water at rest, physics.md §6.4)
+and ``dam-break`` (a water column collapsing on a dry bed, Martin & Moyce 1952).
+
+Both share the fluid parameters, the tank and the builder; they differ in where the water
+starts and in what they monitor. Runs are float32 unless ``precision=float64``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..fluid import correction as fc
+from ..fluid import flow, verlet
+from ..fluid.boundary import FluidWalls
+from ..fluid.cells import make_grid
+from ..fluid.eos import TaitEOS
+from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, rectangle_outline
+from ..fluid.kernel import WendlandC2, lattice_beta
+from ..fluid.model import SPHALE
+from ..fluid.reconstruction import MUSCL, FirstOrder
+from .params import Precision, group, param, require_positive
+
+#: largest allowed CFL number of the fluid step, in units of h/(c0 + v_max) (docs/theory.md §1.6)
+FLUID_CFL_LIMIT = 1.0
+
+
+class Reconstruction2D(enum.Enum):
+    MUSCL = "muscl"
+    FIRST_ORDER = "first-order"
+
+
+class CorrectionKind(enum.Enum):
+    WALL_TANGENT = "wall-tangent"
+    NONE = "none"
+    FULL = "full"
+
+
+@dataclasses.dataclass(frozen=True)
+class Fluid2DParams:
+    dx: float = param(0.005, "m", "lattice spacing (particle size)")
+    h_factor: float = param(1.5, "-", "smoothing length h / dx (support 2h)")
+    rho0: float = param(1000.0, "kg/m^3", "reference density")
+    c0: float = param(25.0, "m/s", "numerical sound speed (>= 10 x the fastest flow speed)")
+    gamma: float = param(7.0, "-", "Tait exponent")
+    g: float = param(9.81, "m/s^2", "gravity (along -y)")
+    cfl: float = param(0.5, "-", "time step as a fraction of h/(c0 + v_max)")
+    reconstruction: Reconstruction2D = param(Reconstruction2D.MUSCL, "-", "face reconstruction")
+    correction: CorrectionKind = param(CorrectionKind.WALL_TANGENT, "-", "kernel-gradient correction near walls")
+    min_eigenvalue: float = param(0.7, "-", "floor on the kernel tensor in the correction")
+    skin: float = param(0.3, "-", "Verlet skin / h (0 rebuilds the neighbour list every step)")
+
+
+@dataclasses.dataclass(frozen=True)
+class TankParams:
+    width: float = param(0.584, "m", "tank width (closed rigid box)")
+    height: float = param(0.584, "m", "tank height (a lid closes it)")
+
+
+def validate_fluid(f: Fluid2DParams, tank: TankParams, t_end: float) -> None:
+    for name in ("dx", "h_factor", "rho0", "c0", "gamma", "cfl"):
+        require_positive(f"fluid.{name}", getattr(f, name))
+    require_positive("fluid.g", f.g, allow_zero=True)
+    require_positive("fluid.skin", f.skin, allow_zero=True)
+    require_positive("tank.width", tank.width)
+    require_positive("tank.height", tank.height)
+    require_positive("t_end", t_end)
+    if not 1.0 <= f.h_factor <= 2.5:
+        raise ValueError(f"fluid.h_factor must be in [1, 2.5] (got {f.h_factor})")
+    if f.cfl > FLUID_CFL_LIMIT:
+        raise ValueError(f"fluid.cfl must be <= {FLUID_CFL_LIMIT} (the stability limit; got {f.cfl})")
+    if not 0.0 < f.min_eigenvalue <= 1.0:
+        raise ValueError(f"fluid.min_eigenvalue must be in (0, 1] (got {f.min_eigenvalue})")
+    if f.gamma < 1.0:
+        raise ValueError(f"fluid.gamma must be >= 1 (got {f.gamma})")
+    if tank.width < 4 * f.dx or tank.height < 4 * f.dx:
+        raise ValueError(f"the tank must be at least 4 dx wide and high (got {tank.width} x {tank.height}, dx={f.dx})")
+
+
+def dtype_of(precision: Precision):
+    """The array dtype of a run; float64 needs ``jax_enable_x64`` (the CLI enables it)."""
+    if precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
+        raise ValueError("precision=float64 needs jax_enable_x64 (jax.config.update('jax_enable_x64', True))")
+    return jnp.float64 if precision is Precision.FLOAT64 else jnp.float32
+
+
+def time_step(f: Fluid2DParams, v_max: float) -> float:
+    """``cfl h / (c0 + v_max)`` (s)."""
+    return f.cfl * f.h_factor * f.dx / (f.c0 + v_max)
+
+
+def build_flow(
+    f: Fluid2DParams, tank: TankParams, block_lower, block_upper, precision: Precision, v_max: float
+) -> tuple[flow.FlowModel, verlet.SearchConfig, object]:
+    """The fluid model in its tank, the neighbour search and the initial state: a lattice
+    block ``[block_lower, block_upper]`` (m) at rest in hydrostatic equilibrium under its own
+    free surface. ``v_max`` (m/s) is the flow speed the time step allows for."""
+    dtype = dtype_of(precision)
+    h = f.h_factor * f.dx
+    if f.c0 < 10.0 * v_max:
+        raise ValueError(
+            f"fluid.c0 must be >= 10 x the expected flow speed {v_max:.3g} m/s for weak compressibility (got {f.c0})"
+        )
+    kernel = WendlandC2(2)
+    corr = {
+        CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
+        CorrectionKind.NONE: fc.NoCorrection(),
+        CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
+    }[f.correction]
+    model = SPHALE(
+        eos=TaitEOS(rho0=jnp.asarray(f.rho0, dtype), c0=jnp.asarray(f.c0, dtype), gamma=jnp.asarray(f.gamma, dtype)),
+        kernel=kernel,
+        h=jnp.asarray(h, dtype),
+        beta=jnp.asarray(lattice_beta(kernel, f.h_factor), dtype),
+        gravity=jnp.asarray([0.0, -f.g], dtype),
+        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
+        correction=corr,
+    )
+    facets = polyline_facets(rectangle_outline(tank.width, tank.height), f.dx, dtype=dtype)
+    walls = FluidWalls(
+        rigid=facets,
+        pressure_n=jnp.zeros((0, 2), dtype),
+        pressure_s=jnp.zeros(0, dtype),
+        pressure_p=jnp.zeros(0, dtype),
+    )
+    x = lattice_block(block_lower, block_upper, f.dx)
+    if x.shape[0] < 16:
+        raise ValueError(f"only {x.shape[0]} particles: fluid.dx={f.dx} is too coarse for the water block")
+    fluid0 = hydrostatic_state(x, f.dx, model.eos, f.g, float(block_upper[1]), dtype)
+    skin = f.skin * h
+    radius = 2.0 * h + skin
+    margin = 2.0 * radius
+    grid = make_grid([-margin, -margin], [tank.width + margin, tank.height + margin], radius)
+    # capacities: lattice count within the radius + 20 % (the host grows them on overflow)
+    area = math.pi * (radius / f.dx) ** 2
+    cfg = verlet.SearchConfig(
+        grid=grid,
+        support=2.0 * h,
+        skin=skin,
+        capacity=int(1.2 * area) + 2,
+        cell_capacity=int(2.0 * (grid.cell_size / f.dx) ** 2) + 4,
+        facet_capacity=int(4.0 * radius / f.dx) + 4,
+        facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
+    )
+    fm = flow.FlowModel(fluid=model, walls=walls, dt=jnp.asarray(time_step(f, v_max), dtype))
+    return fm, cfg, fluid0
+
+
+def pressure_field(model: flow.FlowModel, fluid) -> np.ndarray:
+    """Particle pressures (Pa), (N,)."""
+    return np.asarray(model.fluid.eos.pressure(fluid.rho))
+
+
+def n_steps(t_end: float, dt: float) -> int:
+    n = t_end / dt
+    return max(1, int(round(n)) if abs(n - round(n)) < 1e-6 * n else int(n) + 1)
+
+
+def tank_group():
+    return group(TankParams)
+
+
+def fluid_group():
+    return group(Fluid2DParams)
+
+
+__all__ = [
+    "FLUID_CFL_LIMIT",
+    "CorrectionKind",
+    "Fluid2DParams",
+    "Reconstruction2D",
+    "TankParams",
+    "build_flow",
+    "dtype_of",
+    "fluid_group",
+    "n_steps",
+    "pressure_field",
+    "tank_group",
+    "time_step",
+    "validate_fluid",
+]

@@ -1,0 +1,191 @@
+"""2-D SPH-ALE: kernel identities on a lattice, the truncated-kernel wall identity (with
+corners), exact momentum exchange with the walls, list reuse and reallocation that change
+nothing, the still tank and the dam break against Martin & Moyce."""
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxfsi import fluid as fl
+from jaxfsi.fluid import boundary, flow, verlet
+from jaxfsi.fluid import correction as fc
+from jaxfsi.fluid import rates as fr
+from jaxfsi.fluid.cells import make_grid
+from jaxfsi.fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, rectangle_outline
+from jaxfsi.scenes import dam_break, still_tank
+from jaxfsi.scenes.params import Precision
+from jaxfsi.scenes.tank_2d import CorrectionKind
+
+
+def lattice_sums(h_over_dx):
+    """Kernel sums of the centre particle of a full lattice (dx = 1)."""
+    kernel = fl.WendlandC2(2)
+    n = 6
+    k = np.arange(-n, n + 1, dtype=np.float64)
+    gx, gy = np.meshgrid(k, k, indexing="ij")
+    rel = np.stack([gx.ravel(), gy.ravel()], 1)  # x_j - x_i
+    r = np.hypot(rel[:, 0], rel[:, 1])
+    w = np.asarray(kernel.w(jnp.asarray(r), h_over_dx))
+    g = np.asarray(kernel.g(jnp.asarray(r), h_over_dx))  # grad_i W_ij = g rel
+    return kernel, rel, r, w, g
+
+
+@pytest.mark.parametrize(("h_over_dx", "quadrature"), [(1.2, 0.02), (1.5, 0.006), (2.0, 0.0015)])
+def test_kernel_normalisation_and_gradient_identities_2d(h_over_dx, quadrature):
+    """On a full lattice: sum omega W = 1 (to the lattice's quadrature error), sum omega
+    grad W = 0 exactly, and sum omega (x_j - x_i) (x) grad_i W / beta = I exactly."""
+    kernel, rel, r, w, g = lattice_sums(h_over_dx)
+    assert abs(w.sum() - 1.0) < quadrature  # measured: 1.8 %, 0.51 %, 0.12 % (falls with h/dx)
+    grad = g[:, None] * rel
+    assert np.max(np.abs(grad.sum(0))) < 1e-12
+    beta = fl.lattice_beta(kernel, h_over_dx)
+    tensor = np.einsum("pa,pb->ab", rel, grad) / beta
+    np.testing.assert_allclose(tensor, np.eye(2), atol=1e-12)
+    # G(r) = -W'(r)/r, the form the pair passes use
+    keep = r > 0
+    dw = np.asarray(kernel.dw(jnp.asarray(r[keep]), h_over_dx))
+    np.testing.assert_allclose(g[keep], -dw / r[keep], rtol=1e-12)
+
+
+def tank(dx=0.02, width=0.4, height=0.4, depth=0.3, correction=None, g=9.81, c0=20.0):
+    """A water block at rest in a closed tank, float64, with its lists built."""
+    h = 1.5 * dx
+    kernel = fl.WendlandC2(2)
+    model = fl.SPHALE(
+        eos=fl.TaitEOS(rho0=1000.0, c0=c0),
+        kernel=kernel,
+        h=h,
+        beta=fl.lattice_beta(kernel, 1.5),
+        gravity=jnp.array([0.0, -g]),
+        correction=correction or fc.NoCorrection(),
+    )
+    facets = polyline_facets(rectangle_outline(width, height), dx)
+    walls = fl.FluidWalls(rigid=facets, pressure_n=jnp.zeros((0, 2)), pressure_s=jnp.zeros(0), pressure_p=jnp.zeros(0))
+    x = lattice_block([0.0, 0.0], [width, depth], dx)
+    state = hydrostatic_state(x, dx, model.eos, g, depth, jnp.float64)
+    grid = make_grid([-2 * h, -2 * h], [width + 2 * h, height + 2 * h], 2 * h)
+    cfg = verlet.SearchConfig(grid, 2 * h, 0.0, 40, 16, 16, 8)
+    lists = verlet.build(cfg, state.x, facets.x)
+    assert not bool(lists.overflow)
+    return model, walls, state, lists, cfg
+
+
+def test_wall_identity_2d_with_corners():
+    """sum_j omega_j grad_i W_ij + sum_k s_k w_ik n_k = 0 for every particle of a tank below
+    the free-surface layer (whose deficit is not the walls'), with the lattice-consistent
+    weight: round-off next to flat walls, < 1e-5 of the deficit at the corners (the smooth
+    pseudo-inverse, RANK_TOLERANCE); the seed's W_ik misses it by percents."""
+    model, walls, state, lists, _ = tank()
+    c = boundary.stage(model, lists.pairs, walls, state, lists.facets)
+    g = c.relation.geom
+    wall_sum = jnp.stack([jnp.sum(c.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1)
+    x = np.asarray(state.x)
+    support = 2 * 1.5 * 0.02
+    below = x[:, 1] < 0.3 - support
+    corner = ((x[:, 0] < support) | (x[:, 0] > 0.4 - support)) & (x[:, 1] < support)
+    resid = np.abs(np.asarray(c.fields.deficit + wall_sum))
+    scale = float(jnp.max(jnp.abs(c.fields.deficit)))
+    assert np.max(resid[below & ~corner]) < 1e-12 * scale
+    assert np.max(resid[corner]) < 1e-5 * scale
+    near_wall = below & ((x[:, 0] < support) | (x[:, 0] > 0.4 - support) | (x[:, 1] < support))
+    seed = dataclasses.replace(model, wall_weight=fl.KernelWallWeight())
+    c_seed = boundary.stage(seed, lists.pairs, walls, state, lists.facets)
+    seed_sum = jnp.stack([jnp.sum(c_seed.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1)
+    assert np.max(np.abs(np.asarray(c.fields.deficit + seed_sum)[near_wall])) > 1e-2 * scale
+
+
+def test_momentum_exchange_with_walls_is_exact_2d():
+    """Without gravity or correction the interior forces are antisymmetric: per RK2 step the
+    fluid's momentum changes by minus the impulse of its facet pressures (round-off)."""
+    model, walls, state, lists, _ = tank(g=0.0)
+    rng = np.random.default_rng(0)
+    state = dataclasses.replace(state, v=jnp.asarray(rng.normal(0.0, 0.5, state.v.shape)))
+    dt = 0.25 * model.h / 20.0
+
+    @jax.jit
+    def step(s):
+        r0, _, _ = boundary.stage_rates(model, lists.pairs, walls, s, lists.facets)
+        half = fr.advance(s, r0, 0.5 * dt)
+        r1, c1, p_k = boundary.stage_rates(model, lists.pairs, walls, half, lists.facets)
+        impulse = dt * jnp.sum(p_k[:, None] * c1.facets.s[:, None] * c1.facets.n, axis=0)
+        return fr.advance(s, r1, dt), impulse
+
+    s = state
+    for _ in range(5):
+        new, impulse = step(s)
+        dp = fr.momentum(new) - fr.momentum(s)
+        scale = float(jnp.sum(new.mass) * 0.5)
+        assert float(jnp.max(jnp.abs(dp + impulse))) < 1e-11 * scale
+        s = new
+
+
+def _run(params, cfg_change=None, steps=60):
+    model, cfg, f0 = still_tank.build(params)
+    if cfg_change:
+        cfg = cfg_change(cfg)
+    return flow.simulate(model, cfg, f0, steps, chunk=30, progress=False)
+
+
+def test_list_reuse_and_reallocation_change_nothing():
+    """A Verlet skin (lists reused) and a run that starts with too few slots (chunks re-run
+    after reallocation) give the same particles as rebuilding every step (float64)."""
+    base = still_tank.StillTankParams(precision=Precision.FLOAT64, t_end=1.0)
+    moving = dataclasses.replace(base, depth=0.2, fluid=dataclasses.replace(base.fluid, dx=0.02, g=9.81))
+    every = dataclasses.replace(moving, fluid=dataclasses.replace(moving.fluid, skin=0.0))
+    a = _run(every)
+    b = _run(moving)
+    c = _run(moving, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
+    assert a.builds == 61 and b.builds < a.builds
+    assert c.reallocations >= 1 and c.cfg.capacity > 8
+    for other in (b, c):
+        np.testing.assert_allclose(np.asarray(other.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(np.asarray(other.state.fluid.v), np.asarray(a.state.fluid.v), rtol=0, atol=1e-10)
+
+
+def test_still_tank_stays_hydrostatic_for_one_second():
+    """The scene as users run it (float32, dx = 1 cm, 1 s): pressure within 2 % of
+    rho g (H - y) below the surface layer (99th percentile, and everywhere away from the
+    walls), max |v| < 1 % of sqrt(g H), no particle outside the tank.
+    Measured: p99 1.1 %, away from walls 0.4 %, max 2.4 % (bottom corners), |v| 0.56 %."""
+    p = still_tank.StillTankParams()
+    model, cfg, f0 = still_tank.build(p)
+    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
+    assert out.state.fluid.x.dtype == jnp.float32
+    res = still_tank.check(p, model, out.state.fluid)
+    assert res["pressure_error_p99"] < 0.02
+    assert res["pressure_error_max_away_from_walls"] < 0.02
+    assert res["pressure_error_max"] < 0.03
+    assert res["max_speed_over_sqrt_gH"] < 0.01
+    assert res["particles_outside"] == 0
+    assert np.max(out.records["max_speed"]) < 0.01 * np.sqrt(9.81 * p.depth)
+
+
+def test_still_tank_slides_along_walls_without_the_correction():
+    """Why the wall-tangent correction is the 2-D default: without it the halved
+    hydrostatic gradient along a side wall lets the water there sink (> 3 % of sqrt(gH)
+    within 0.3 s at dx = 1 cm)."""
+    p = still_tank.StillTankParams(t_end=0.3)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, correction=CorrectionKind.NONE))
+    model, cfg, f0 = still_tank.build(p)
+    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
+    assert np.max(out.records["max_speed"]) > 0.03 * np.sqrt(9.81 * p.depth)
+
+
+def test_dam_break_front_against_martin_moyce():
+    """Surge front within 10 % of Martin & Moyce (1952) for T <= 3 (dx = 1 cm, float32).
+    Measured: 3.7 % at dx = 1 cm, 9.4 % at 5 mm (the front runs faster as dx falls)."""
+    p = dam_break.DamBreakParams(t_end=0.26)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.01))
+    model, cfg, f0 = dam_break.build(p)
+    out = flow.simulate(
+        model, cfg, f0, dam_break.steps(p, model), chunk=500, monitor=dam_break.monitor_fn(p), progress=False
+    )
+    r = out.records
+    err = dam_break.errors(p, r, None, r["t"])
+    assert err["front_points_compared"] == 4
+    assert err["front_error_max_T_le_3"] < 0.10
+    e = r["kinetic"] + r["internal"] + r["potential"]
+    assert np.max(e - e[0]) <= 1e-4 * abs(e[0])  # never above the initial energy (Riemann dissipation)

@@ -1,0 +1,188 @@
+"""2-D fluid scenes from the command line: the files a run writes (run.h5 with the parameters
+as attributes, summary.json, series.png, energy.png, frame.png, run.gif), reproducibility
+from the file alone, float32 / float64 arrays, and bad input refused before compiling.
+
+Coarse and short (fluid.dx = 0.02, a few ms, step counts that split into equal chunks so
+that each run compiles once)."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import h5py
+import numpy as np
+import pytest
+
+from jaxfsi.cli import main
+from jaxfsi.runner_fluid import run_fluid_scene
+from jaxfsi.scenes import dam_break, still_tank
+from jaxfsi.scenes.params import unflatten
+from jaxfsi.simulate import SimulationError
+
+COARSE = {
+    # 6 steps of 0.744 ms -> 3 chunks of 2
+    "still-tank": ["fluid.dx=0.02", "t_end=0.0044", "snapshots=3", "precision=float64"],
+    # 9 steps of 0.562 ms -> 3 chunks of 3
+    "dam-break": ["fluid.dx=0.02", "t_end=0.005", "snapshots=3", "precision=float32"],
+}
+
+
+def _cli_args(scene, out):
+    sets = [a for s in COARSE[scene] for a in ("--set", s)]
+    return [sys.executable, "-m", "jaxfsi.cli", "run", scene, *sets, "--out", str(out), "--no-progress"]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """Both scenes run by the CLI (two processes side by side): ``{scene: (out dir, result)}``."""
+    root = tmp_path_factory.mktemp("runs2d")
+    procs = {
+        scene: (
+            root / scene,
+            subprocess.Popen(_cli_args(scene, root / scene), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+        )
+        for scene in COARSE
+    }
+    done = {}
+    for scene, (out, proc) in procs.items():
+        stdout, stderr = proc.communicate(timeout=300)
+        done[scene] = (out, proc.returncode, stdout, stderr)
+    return done
+
+
+def _attrs(path):
+    with h5py.File(path, "r") as f:
+        return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
+
+
+def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
+    assert rc == 0, stderr
+    assert "run.gif" in stdout
+    for name in ("run.h5", "summary.json", "series.png", "energy.png", "frame.png", "run.gif"):
+        assert (out / name).stat().st_size > 0, name
+    assert (out / "frame.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "run.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["scene"] == scene and summary["precision"] == precision and summary["dtype"] == precision
+    for key in ("particles", "steps", "dt", "wall_time_s", "compile_time_s", "particle_steps_per_s", "errors"):
+        assert key in summary, key
+    assert summary["neighbours"]["builds"] >= 1 and summary["neighbours"]["reallocations"] >= 0
+    assert summary["neighbours"]["capacity"] > 0
+    assert set(summary["energy"]) >= {"initial_J", "final_J", "final_relative_change", "max_relative_increase"}
+    attrs = _attrs(out / "run.h5")
+    assert attrs["scene"] == scene and attrs["precision"] == precision and attrs["fluid.dx"] == 0.02
+    assert attrs["steps"] == summary["steps"] and attrs["dt"] == summary["dt"]
+    assert attrs["fluid.correction"] == "wall-tangent" and "tank.width" in attrs and "command" in attrs
+    assert "jax_version" in attrs and "jaxfsi_version" in attrs
+    n, k, npart = summary["steps"] + 1, 4, summary["particles"]  # snapshots: initial + 3
+    dtype = np.dtype(precision)
+    with h5py.File(out / "run.h5", "r") as f:
+        for name in ("t", "max_speed", *monitors):
+            assert f["series"][name].shape == (n,), name
+        for name in ("t", "kinetic", "internal", "potential", "total"):
+            assert f["energy"][name].shape == (n,), name
+        e = f["energy"]
+        np.testing.assert_allclose(e["total"][:], e["kinetic"][:] + e["internal"][:] + e["potential"][:], rtol=1e-6)
+        assert f["snapshots/t"].shape == (k,)
+        assert f["snapshots/fluid/x"].shape == (k, npart, 2) and f["snapshots/fluid/v"].shape == (k, npart, 2)
+        assert f["snapshots/fluid/p"].shape == (k, npart) and f["snapshots/fluid/rho"].shape == (k, npart)
+        for field in ("x", "v", "p", "rho"):
+            assert f[f"snapshots/fluid/{field}"].dtype == dtype, field
+        assert f["series/t"].dtype == dtype
+        np.testing.assert_allclose(f["snapshots/t"][-1], f["series/t"][-1], rtol=1e-6)
+    return summary
+
+
+def test_cli_still_tank_float64(runs):
+    out, rc, stdout, stderr = runs["still-tank"]
+    s = _check_common(out, rc, stdout, stderr, "still-tank", "float64", ("bottom_pressure", "surface_height"))
+    assert s["errors"]["particles_outside"] == 0
+    assert s["errors"]["pressure_error_max_away_from_walls"] < 0.05
+    assert s["errors"]["max_speed_over_sqrt_gH"] < 0.05
+
+
+def test_cli_dam_break_float32(runs):
+    out, rc, stdout, stderr = runs["dam-break"]
+    s = _check_common(out, rc, stdout, stderr, "dam-break", "float32", ("front_position", "water_height_at_wall"))
+    assert set(s["errors"]) >= {"front_error_max_T_le_3", "front_points_compared"}
+    with h5py.File(out / "run.h5", "r") as f:
+        front = f["series/front_position"][:]
+        assert np.all(np.diff(front) >= -1e-6) and front[0] > 0.1  # the front only advances
+        assert f["reference/data_T"].shape == f["reference/data_Z"].shape == (15,)
+        assert f["reference/front_position"].shape == front.shape
+
+
+def test_run_is_reproducible_from_its_file(runs, tmp_path):
+    out, rc, _, stderr = runs["dam-break"]
+    assert rc == 0, stderr
+    names = {f.name for f in dataclasses.fields(dam_break.DamBreakParams)}
+    flat = {k: v for k, v in _attrs(out / "run.h5").items() if k.split(".")[0] in names}
+    p = unflatten(dam_break.DamBreakParams, flat)
+    assert p.fluid.dx == 0.02 and p.t_end == 0.005 and p.snapshots == 3 and p.precision.value == "float32"
+    s = run_fluid_scene(dam_break.NAME, p, tmp_path, progress=False, plots=False)
+    assert s["steps"] == _attrs(out / "run.h5")["steps"]
+    with h5py.File(out / "run.h5", "r") as a, h5py.File(tmp_path / "run.h5", "r") as b:
+        assert set(a["series"]) == set(b["series"])
+        for name in a["series"]:
+            x, y = a["series"][name][:], b["series"][name][:]
+            np.testing.assert_allclose(y, x, rtol=1e-6, atol=1e-6 * np.abs(x).max(), err_msg=name)
+        np.testing.assert_allclose(b["snapshots/fluid/x"][-1], a["snapshots/fluid/x"][-1], rtol=1e-6)
+
+
+@pytest.mark.parametrize("scene", ["still-tank", "dam-break"])
+@pytest.mark.parametrize(
+    "setting, name",
+    [
+        ("fluid.dx=-1", "fluid.dx"),
+        ("fluid.cfl=2", "fluid.cfl"),
+        ("fluid.h_factor=5", "fluid.h_factor"),
+        ("fluid.c0=0", "fluid.c0"),
+        ("t_end=0", "t_end"),
+        ("tank.width=0", "tank.width"),
+        ("snapshots=-1", "snapshots"),
+        ("precision=float16", "precision"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(scene, setting, name, tmp_path, capsys):
+    out = tmp_path / "never"
+    assert main(["run", scene, "--set", setting, "--out", str(out)]) == 2
+    lines = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(lines) == 1 and name in lines[0] and "Traceback" not in lines[0]
+    assert not out.exists()  # refused before anything was built or written
+
+
+def test_list_and_show(capsys):
+    assert main(["list"]) == 0
+    listed = capsys.readouterr().out
+    assert "still-tank" in listed and "dam-break" in listed and "shock-1d" in listed
+    for scene in ("still-tank", "dam-break"):
+        assert main(["show", scene]) == 0
+        shown = capsys.readouterr().out
+        for name in ("fluid.dx", "fluid.c0", "fluid.h_factor", "fluid.cfl", "tank.width", "t_end", "snapshots"):
+            assert name in shown
+        assert "float32|float64" in shown or "float64|float32" in shown
+
+
+def test_simulation_error_keeps_a_readable_file(tmp_path, monkeypatch):
+    """The runner closes run.h5 on a SimulationError: what was written stays readable (no
+    compile: the loop is replaced by one that reports an initial record, then fails)."""
+    from jaxfsi import runner_fluid
+
+    def failing(model, cfg, fluid0, steps, *, on_chunk=None, **kw):
+        names = ("t", "kinetic", "internal", "potential", "max_speed", "momentum_x", "momentum_y", "bottom_pressure")
+        on_chunk({k: np.zeros(1) for k in names}, SimpleNamespace(fluid=fluid0, t=np.float64(0.0)))
+        raise SimulationError("non-finite values at step 3 in the fluid", 3, "fluid", 0.0)
+
+    monkeypatch.setattr(runner_fluid.flow, "simulate", failing)
+    p = unflatten(still_tank.StillTankParams, {"fluid.dx": 0.02, "t_end": 0.01, "precision": "float64"})
+    with pytest.raises(SimulationError, match="step 3"):
+        run_fluid_scene(still_tank.NAME, p, tmp_path, progress=False)
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert f["series/t"].shape == (1,) and "bottom_pressure" in f["series"]
+        assert f["snapshots/fluid/x"].shape[0] == 1 and f["snapshots/fluid/p"].dtype == np.float64
+        assert f.attrs["scene"] == "still-tank"
+    assert not (tmp_path / "summary.json").exists()
