@@ -1,6 +1,11 @@
 """Tests run in float64 with strict dtype promotion off (the library follows input dtypes)."""
 
 import dataclasses
+import os
+
+# one BLAS thread: the small dense solves of the tests are 10-90x slower with OpenBLAS's
+# default thread pool on a shared 2-core machine (must be set before numpy loads BLAS)
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import jax
 import pytest

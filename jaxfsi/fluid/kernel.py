@@ -37,7 +37,7 @@ class WendlandC2(eqx.Module):
 
     def w(self, r: Array, h) -> Array:
         """Kernel value ``W(r, h)``."""
-        q = r / h
+        q = r * (1.0 / h)  # one scalar division, not one per element
         t = jnp.maximum(1.0 - 0.5 * q, 0.0)
         if self.dim == 1:
             return self._sigma(h) * t**3 * (1.5 * q + 1.0)
@@ -45,7 +45,7 @@ class WendlandC2(eqx.Module):
 
     def dw(self, r: Array, h) -> Array:
         """Radial derivative ``dW/dr`` (<= 0), finite and zero at ``r = 0``."""
-        q = r / h
+        q = r * (1.0 / h)
         t = jnp.maximum(1.0 - 0.5 * q, 0.0)
         if self.dim == 1:
             return self._sigma(h) / h * (-3.0 * q * t**2)
@@ -56,7 +56,7 @@ class WendlandC2(eqx.Module):
 
         ``grad_i W_ij = G(r_ij) (x_j - x_i)``: the pair passes need no division by ``r``.
         """
-        t = jnp.maximum(1.0 - 0.5 * (r / h), 0.0)
+        t = jnp.maximum(1.0 - r * (0.5 / h), 0.0)
         if self.dim == 1:
             return self._sigma(h) / (h * h) * (3.0 * t**2)
         return self._sigma(h) / (h * h) * (5.0 * t**3)

@@ -25,6 +25,7 @@ from .model import SPHALE
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
+from .vec import slot_sum
 from .walls import FacetSlots, WallRelation, dense_slots, normal_velocity, slot_geometry, wall_relation
 
 
@@ -58,14 +59,15 @@ def _columns(a: Array) -> list[Array]:
 
 def _slot_pair(model: SPHALE, xc: list[Array], nbr: Neighbours, s):
     """Pair geometry of neighbour slot ``s``: ``j`` (N,), ``rel = x_j - x_i`` (d x (N,)),
-    ``r`` (N,) and ``G = -W'(r)/(r beta)`` (N,) >= 0 (zero where the slot is empty), so that
+    ``r``, ``1/r`` (0 at r = 0) (N,) and ``G = -W'(r)/(r beta)`` (N,) >= 0 (zero where the slot is empty), so that
     ``grad_i W_ij = G rel`` and ``e_ij . grad_i W_ij = G r``."""
     j = nbr.idx[s]
     rel = [c[j] - c for c in xc]
     sq = sum(c * c for c in rel)
-    r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)
-    g = jnp.where(nbr.mask[s], model.kernel.g(r, model.h) / model.beta, 0.0)
-    return j, rel, r, g
+    inv_r = jnp.where(sq > 0.0, jax.lax.rsqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # no division
+    r = sq * inv_r
+    g = jnp.where(nbr.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0)
+    return j, rel, r, inv_r, g
 
 
 def _over_slots(nbr: Neighbours, body, init):
@@ -91,7 +93,7 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
 
     def body(s, acc):
         deficit, grad_p, grad_v, b_sym = acc
-        j, rel, _, g = _slot_pair(model, xc, nbr, s)
+        j, rel, _, _, g = _slot_pair(model, xc, nbr, s)
         wg = omega[j] * g
         gw = [wg * c for c in rel]  # omega_j grad_i W_ij (points to j)
         dp = p[j] - p
@@ -143,7 +145,7 @@ def _correction(model: SPHALE, fields: ParticleFields, relation: WallRelation) -
     g = relation.geom
     d = len(g.n)
     sw = g.s * jnp.where(g.mask, model.kernel.w(g.r, model.h), 0.0)
-    wall_m = jnp.stack([jnp.stack([jnp.sum(sw * g.n[a] * g.n[b], 0) for b in range(d)], -1) for a in range(d)], -2)
+    wall_m = jnp.stack([jnp.stack([slot_sum(sw * g.n[a] * g.n[b]) for b in range(d)], -1) for a in range(d)], -2)
     return model.correction.matrix(fields.tensor, wall_m)
 
 
@@ -159,6 +161,7 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     n, d = state.x.shape
     xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
     rho, p, z = fields.rho, fields.p, fields.z
+    q = rho / z  # 1/c per particle: the pair's linearised EOS needs no division
     grad_p, grad_v = fields.grad_p, fields.grad_v
     if c is not None:  # corrected gradients for the reconstruction
         grad_p = correction.apply(c, grad_p)
@@ -168,7 +171,7 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
 
     def body(s, acc):
         dmass, dmv = acc
-        j, rel, r, g = _slot_pair(model, xc, nbr, s)
+        j, rel, r, inv_r, g = _slot_pair(model, xc, nbr, s)
         v_j = [c[j] for c in vc]
         p_j, z_j = p[j], z[j]
         if rec.needs_gradients:
@@ -184,7 +187,6 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
                 v_r.append(vr)
         else:
             p_l, p_r, v_l, v_r = p, p_j, vc, v_j
-        inv_r = jnp.where(r > 0.0, 1.0 / jnp.where(r > 0.0, r, 1.0), 0.0)
         e = [c * inv_r for c in rel]
         u_l = sum(v_l[a] * e[a] for a in range(d))
         u_r = sum(v_r[a] * e[a] for a in range(d))
@@ -196,8 +198,7 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
             u_bar = 0.5 * sum((vc[a] + v_j[a]) * e[a] for a in range(d))
             v_mean = [0.5 * (v_l[a] + v_r[a]) for a in range(d)]
             u_mean = sum(v_mean[a] * e[a] for a in range(d))
-            c2 = (z * z_j) / (rho * rho_j)
-            rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) / c2
+            rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) * (q * q[j])  # q = 1/c
             flux = rho_e * (u_e - u_bar) * r  # rho_E (u_E - u_bar) (e . grad W)/G
             mom = [mom[a] + flux * ((u_e - u_mean) * e[a] + v_mean[a]) for a in range(d)]
             dmass = dmass - w2 * flux
@@ -235,8 +236,8 @@ def stage_rates(
     p_e = wall_pressure(fields.p[None, :], fields.z[None, :], u_n, v_slot)
     sw = 2.0 * w * geom.s
     div_v = sum(fields.grad_v[:, a, a] for a in range(d))
-    domega = state.omega * (div_v + jnp.sum(sw * (v_slot - u_n), axis=0))
-    wall_force = jnp.stack([jnp.sum(sw * p_e * geom.n[a], axis=0) for a in range(d)], axis=1)
+    domega = state.omega * (div_v + slot_sum(sw * (v_slot - u_n)))
+    wall_force = jnp.stack([slot_sum(sw * p_e * geom.n[a]) for a in range(d)], axis=1)
     dmv = dmv - state.omega[:, None] * wall_force + state.mass[:, None] * model.gravity
     p_k = slots.facet_sum(2.0 * state.omega[None, :] * w * p_e, facets.count)
     wall_v = v_fb[pressure_facets, None] * facets.n[pressure_facets]
@@ -258,7 +259,7 @@ def advance(state: FluidState, r: Rates, dt) -> FluidState:
 
 def momentum(state: FluidState) -> Array:
     """Total fluid momentum (d,), kg m/s (per unit section in 1-D)."""
-    return jnp.sum(state.mass[:, None] * state.v, axis=0)
+    return jnp.stack([jnp.sum(state.mass * state.v[:, a]) for a in range(state.v.shape[1])])
 
 
 def energy(model: SPHALE, state: FluidState) -> tuple[Array, Array]:

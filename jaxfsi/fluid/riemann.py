@@ -14,9 +14,9 @@ def acoustic(z_l, u_l, p_l, z_r, u_r, p_r):
     ``p_E = (Z_R p_L + Z_L p_R + Z_L Z_R (u_L - u_R))/(Z_L + Z_R)``.
     Returns ``(u_E, p_E)`` in m/s and Pa.
     """
-    zs = z_l + z_r
-    u_e = (z_l * u_l + z_r * u_r + p_l - p_r) / zs
-    p_e = (z_r * p_l + z_l * p_r + z_l * z_r * (u_l - u_r)) / zs
+    inv = 1.0 / (z_l + z_r)
+    u_e = (z_l * u_l + z_r * u_r + p_l - p_r) * inv
+    p_e = (z_r * p_l + z_l * p_r + z_l * z_r * (u_l - u_r)) * inv
     return u_e, p_e
 
 

@@ -30,3 +30,15 @@ def norm(a: Array) -> Array:
 def matvec(m: Array, v: Array) -> Array:
     """``m[..., a, b] v[..., b]`` (broadcasting), shape ``(..., d)``."""
     return jnp.stack([dot(m[..., a, :], v) for a in range(m.shape[-2])], axis=-1)
+
+
+def slot_sum(a: Array) -> Array:
+    """``sum_s a[s]`` over the (short) leading slot axis of ``(S, N)``, unrolled.
+
+    XLA on CPU reduces a leading axis of length ~10-40 some 20x slower than the explicit
+    sum of its rows (measured: 6 ms against 0.3 ms for (17, 42632) float32).
+    """
+    out = a[0]
+    for s in range(1, a.shape[0]):
+        out = out + a[s]
+    return out

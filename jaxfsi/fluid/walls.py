@@ -42,6 +42,7 @@ from jax import Array
 
 from .kernel import WendlandC2
 from .state import WallFacets
+from .vec import slot_sum
 
 #: relative eigenvalue below which a direction of ``M_i`` counts as absent (smooth filter)
 RANK_TOLERANCE = 1e-3
@@ -157,7 +158,7 @@ class LatticeWallWeight(AbstractWallWeight):
         d = deficit.shape[1]
         wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
         sw = geom.s * wk
-        m = [[jnp.sum(sw * geom.n[a] * geom.n[b], axis=0) for b in range(d)] for a in range(d)]
+        m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
         lam = _filtered_solve(m, [-deficit[:, a] for a in range(d)])
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
         return wk * jnp.maximum(ln, 0.0)

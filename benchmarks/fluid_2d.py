@@ -1,0 +1,261 @@
+"""2-D fluid throughput on the dam break: particle-steps per second, compile time, peak
+memory, the neighbour-list rebuild policy, and a profile of one step.
+
+    python benchmarks/fluid_2d.py                     # 10k, 40k, 160k particles, float32
+    python benchmarks/fluid_2d.py --sizes 160000 1000000 --skins 0.3   # e.g. on a GPU
+
+Each size runs in its own process (so its peak memory is its own): the dam break is first
+advanced 100 steps (a moving, disordered state), then a scan of ``--steps`` steps is
+compiled (compile time) and run ``--repeats`` times (median). Writes
+``benchmarks/results/fluid_2d.json``. Runs unchanged on a GPU (``jax[cuda]``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import resource
+import subprocess
+import sys
+import time
+
+A = 0.146  # column width, m (the column is A x 2A)
+
+
+def dx_for(n: int) -> float:
+    """Lattice spacing giving about ``n`` particles in the A x 2A column."""
+    return A * math.sqrt(2.0 / n)
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
+    """One measurement (runs in a subprocess)."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    from jaxfsi.fluid import boundary, flow
+    from jaxfsi.fluid import rates as fr
+    from jaxfsi.fluid import verlet
+    from jaxfsi.scenes import dam_break as db
+
+    base_mb = _rss_mb()
+    p = db.DamBreakParams()
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx_for(n), skin=skin))
+    model, cfg, f0 = db.build(p)
+    n_particles = int(f0.x.shape[0])
+    state = jax.jit(flow.init)(model, cfg, f0)
+
+    def run_chunk(model, cfg, s, length):
+        return jax.lax.scan(lambda c, _: (flow.step(model, cfg, c), None), s, None, length=length)[0]
+
+    warm = jax.jit(run_chunk, static_argnums=3)
+    for _ in range(10):  # 100 steps to a moving state; grow the lists if they overflowed
+        new = warm(model, cfg, state, 10)
+        if bool(new.lists.overflow):
+            cfg = cfg.grown(jax.device_get(new.lists))
+            state = dataclasses.replace(state, lists=jax.jit(verlet.build)(cfg, state.fluid.x, model.walls.rigid.x))
+            continue
+        state = new
+    state = dataclasses.replace(state, lists=verlet.clear_flags(state.lists))
+    t0 = time.perf_counter()
+    compiled = jax.jit(run_chunk, static_argnums=3).lower(model, cfg, state, steps).compile()
+    compile_s = time.perf_counter() - t0
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = compiled(model, cfg, state)
+        jax.block_until_ready(out)
+        times.append(time.perf_counter() - t0)
+    builds = int(out.lists.builds)
+    med = float(np.median(times))
+    build = jax.jit(lambda x: verlet.build(cfg, x, model.walls.rigid.x))
+    jax.block_until_ready(build(state.fluid.x))
+    bt = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        jax.block_until_ready(build(state.fluid.x))
+        bt.append(time.perf_counter() - t0)
+    res = {
+        "particles": n_particles,
+        "neighbour_build_s": float(np.median(bt)),
+        "dx": dx_for(n),
+        "skin_over_h": skin,
+        "capacities": list(cfg.capacities),
+        "steps_timed": steps,
+        "run_times_s": times,
+        "median_s": med,
+        "particle_steps_per_s": n_particles * steps / med,
+        "ns_per_particle_step": med / (n_particles * steps) * 1e9,
+        "compile_s": compile_s,
+        "list_builds_per_step": builds / steps,
+        "overflow": bool(out.lists.overflow),
+        "peak_rss_mb": _rss_mb(),
+        "baseline_rss_mb": base_mb,
+        "bytes_per_particle": (_rss_mb() - base_mb) * 2**20 / n_particles,
+        "backend": jax.default_backend(),
+        "dtype": str(f0.x.dtype),
+    }
+    if profile:
+        res["profile_ms"] = _profile(model, cfg, state)
+    return res
+
+
+def policy_child(n: int, skin: float, t_end: float) -> dict:
+    """A whole dam-break run to ``t_end`` (flow.simulate): the rebuild rate of a skin."""
+    import dataclasses
+
+    from jaxfsi.fluid import flow
+    from jaxfsi.scenes import dam_break as db
+
+    p = db.DamBreakParams(t_end=t_end)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx_for(n), skin=skin))
+    model, cfg, f0 = db.build(p)
+    steps = db.steps(p, model)
+    out = flow.simulate(model, cfg, f0, steps, chunk=steps // 4 + 1, progress=False)
+    n_p = int(f0.x.shape[0])
+    return {
+        "particles": n_p,
+        "skin_over_h": skin,
+        "t_end_s": t_end,
+        "steps": steps,
+        "list_builds_per_step": out.builds / steps,
+        "capacities": list(out.cfg.capacities),
+        "reallocations": out.reallocations,
+        "wall_time_s": out.wall_time_s,
+        "particle_steps_per_s": n_p * steps / out.wall_time_s,
+    }
+
+
+def _profile(model, cfg, state) -> dict:
+    """Median time (ms) of each part of one step, each compiled on its own."""
+    import jax
+    import numpy as np
+
+    from jaxfsi.fluid import boundary, flow, verlet
+    from jaxfsi.fluid import rates as fr
+
+    m, f, lists = model.fluid, state.fluid, state.lists
+    facets = boundary.assemble_facets(boundary.no_facets(2, f.x.dtype), model.walls, f)
+
+    def t(fn, *args):
+        fn = jax.jit(fn)
+        jax.block_until_ready(fn(*args))
+        ts = []
+        for _ in range(7):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn(*args))
+            ts.append(time.perf_counter() - t0)
+        return float(np.median(ts)) * 1e3
+
+    fields = jax.jit(lambda s: fr.particle_fields(m, s, lists.pairs))(f)
+    relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets))(f, fields)
+    v0 = jax.numpy.zeros(facets.count, f.x.dtype)
+    c = jax.jit(lambda fl, r: fr._correction(m, fl, r))(fields, relation)
+    return {
+        "neighbour_build": t(lambda x: verlet.build(cfg, x, model.walls.rigid.x), f.x),
+        "gradient_pass": t(lambda s: fr.particle_fields(m, s, lists.pairs), f),
+        "facet_relation": t(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets), f, fields),
+        "flux_pass": t(lambda s, fl, c: fr._pair_flux(m, s, fl, lists.pairs, c), f, fields, c),
+        "stage_rates_with_walls": t(
+            lambda s, fl, r: fr.stage_rates(m, s, lists.pairs, fl, facets, r, v0, slice(0, 0)), f, fields, relation
+        ),
+        "whole_step_fixed_lists": t(lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets), f),
+        "whole_step": t(lambda s: flow.step(model, cfg, s), state),
+    }
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 40_000, 160_000])
+    ap.add_argument("--skins", type=float, nargs="+", default=[0.3], help="Verlet skin / h values")
+    ap.add_argument("--policy-size", type=int, default=5_000, help="size of the whole runs comparing skins")
+    ap.add_argument("--policy-t-end", type=float, default=0.15, help="physical time of those runs, s")
+    ap.add_argument("--policy-skins", type=float, nargs="*", default=[0.0, 0.15, 0.3, 0.5])
+    ap.add_argument("--steps", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--profile-size", type=int, default=40_000)
+    ap.add_argument("--out", default="fluid_2d")
+    ap.add_argument("--child", type=str, default=None, help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        kind, n, skin, profile = args.child.split(",")
+        if kind == "policy":
+            res = policy_child(int(n), float(skin), args.policy_t_end)
+        else:
+            res = child(int(n), float(skin), args.steps, args.repeats, profile == "1")
+        print("RESULT " + json.dumps(res))
+        return
+
+    def run_child(spec):
+        cmd = [sys.executable, __file__, "--child", spec, "--steps", str(args.steps)]
+        cmd += ["--repeats", str(args.repeats), "--policy-t-end", str(args.policy_t_end)]
+        out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
+        line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+        if out.returncode or not line:
+            raise RuntimeError(f"{spec} failed:\n{out.stderr[-3000:]}")
+        return json.loads(line[0][7:])
+
+    def policy(skin):
+        r = run_child(f"policy,{args.policy_size},{skin},0")
+        print(
+            f"whole run N = {r['particles']}, skin {skin:4.2f} h: {r['list_builds_per_step']:.3f} builds/step, "
+            f"{r['particle_steps_per_s']:.3g} particle-steps/s, capacities {r['capacities']}",
+            flush=True,
+        )
+        return r
+
+    def measure(n, skin, profile=False):
+        cmd = [sys.executable, __file__, "--child", f"size,{n},{skin},{int(profile)}", "--steps", str(args.steps)]
+        cmd += ["--repeats", str(args.repeats)]
+        out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
+        line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+        if out.returncode or not line:
+            raise RuntimeError(f"size {n} skin {skin} failed:\n{out.stderr[-3000:]}")
+        r = json.loads(line[0][7:])
+        print(
+            f"N = {r['particles']:>8d}  skin {skin:4.2f} h  {r['particle_steps_per_s']:.3g} particle-steps/s "
+            f"({r['ns_per_particle_step']:.0f} ns each)  compile {r['compile_s']:.1f} s  "
+            f"builds/step {r['list_builds_per_step']:.2f}  peak {r['peak_rss_mb']:.0f} MB "
+            f"({r['bytes_per_particle']:.0f} B/particle above baseline)",
+            flush=True,
+        )
+        return r
+
+    policies = [policy(s) for s in args.policy_skins]
+    sizes = [measure(n, s, profile=(n == args.profile_size and s == args.skins[0])) for n in args.sizes for s in args.skins]
+    rate = {p["skin_over_h"]: p["list_builds_per_step"] for p in policies}
+    for r in sizes:  # the rebuild rate of a whole run (scale-free: skin and step both ~ dx)
+        if r["skin_over_h"] in rate:
+            extra = max(0.0, rate[r["skin_over_h"]] - r["list_builds_per_step"])
+            per_step = r["median_s"] / r["steps_timed"] + extra * r["neighbour_build_s"]
+            r["builds_per_step_whole_run"] = rate[r["skin_over_h"]]
+            r["effective_particle_steps_per_s"] = r["particles"] / per_step
+            print(f"N = {r['particles']}: with the whole run's rebuilds {r['effective_particle_steps_per_s']:.3g} ps/s")
+    sys.path.insert(0, os.path.dirname(__file__))
+    from _common import write
+
+    ns = [
+        1e9 / r.get("effective_particle_steps_per_s", r["particle_steps_per_s"])
+        for r in sizes
+        if r["skin_over_h"] == args.skins[0]
+    ]
+    payload = {
+        "scene": "dam-break",
+        "precision": "float32",
+        "sizes": sizes,
+        "rebuild_policy": policies,
+        "cost_ratio_largest_to_smallest": ns[-1] / ns[0] if len(ns) > 1 else None,
+        "profile_ms": next((r["profile_ms"] for r in sizes if "profile_ms" in r), None),
+    }
+    write(args.out, payload)
+
+
+if __name__ == "__main__":
+    main()
