@@ -162,11 +162,20 @@ def _profile(model, cfg, state) -> dict:
         "neighbour_build": t(lambda x: verlet.build(cfg, x, model.walls.rigid.x), f.x),
         "gradient_pass": t(lambda s: fr.particle_fields(m, s, lists.pairs), f),
         "facet_relation": t(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets), f, fields),
-        "flux_pass": t(lambda s, fl, c: fr._pair_flux(m, s, fl, lists.pairs, c), f, fields, c),
+        "flux_pass": t(
+            lambda s, fl, c: fr._pair_flux(
+                m, s, fl, lists.pairs, lambda v: fr._apply_correction(c, lists.facets, v, False)
+            ),
+            f,
+            fields,
+            c,
+        ),
         "stage_rates_with_walls": t(
             lambda s, fl, r: fr.stage_rates(m, s, lists.pairs, fl, facets, r, v0, slice(0, 0)), f, fields, relation
         ),
-        "whole_step_fixed_lists": t(lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets), f),
+        "whole_step_fixed_lists": t(
+            lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets), f
+        ),
         "whole_step": t(lambda s: flow.step(model, cfg, s), state),
     }
 
@@ -229,7 +238,9 @@ def main(argv=None) -> None:
         return r
 
     policies = [policy(s) for s in args.policy_skins]
-    sizes = [measure(n, s, profile=(n == args.profile_size and s == args.skins[0])) for n in args.sizes for s in args.skins]
+    sizes = [
+        measure(n, s, profile=(n == args.profile_size and s == args.skins[0])) for n in args.sizes for s in args.skins
+    ]
     rate = {p["skin_over_h"]: p["list_builds_per_step"] for p in policies}
     for r in sizes:  # the rebuild rate of a whole run (scale-free: skin and step both ~ dx)
         if r["skin_over_h"] in rate:

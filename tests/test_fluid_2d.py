@@ -67,7 +67,7 @@ def tank(dx=0.02, width=0.4, height=0.4, depth=0.3, correction=None, g=9.81, c0=
     x = lattice_block([0.0, 0.0], [width, depth], dx)
     state = hydrostatic_state(x, dx, model.eos, g, depth, jnp.float64)
     grid = make_grid([-2 * h, -2 * h], [width + 2 * h, height + 2 * h], 2 * h)
-    cfg = verlet.SearchConfig(grid, 2 * h, 0.0, 40, 16, 16, 8)
+    cfg = verlet.SearchConfig(grid, 2 * h, 0.0, 40, 16, 16, 8, row_capacity=state.x.shape[0])
     lists = verlet.build(cfg, state.x, facets.x)
     assert not bool(lists.overflow)
     return model, walls, state, lists, cfg
@@ -81,7 +81,8 @@ def test_wall_identity_2d_with_corners():
     model, walls, state, lists, _ = tank()
     c = boundary.stage(model, lists.pairs, walls, state, lists.facets)
     g = c.relation.geom
-    wall_sum = jnp.stack([jnp.sum(c.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1)
+    n = state.x.shape[0]
+    wall_sum = lists.facets.put(jnp.stack([jnp.sum(c.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1), n)
     x = np.asarray(state.x)
     support = 2 * 1.5 * 0.02
     below = x[:, 1] < 0.3 - support
@@ -93,7 +94,7 @@ def test_wall_identity_2d_with_corners():
     near_wall = below & ((x[:, 0] < support) | (x[:, 0] > 0.4 - support) | (x[:, 1] < support))
     seed = dataclasses.replace(model, wall_weight=fl.KernelWallWeight())
     c_seed = boundary.stage(seed, lists.pairs, walls, state, lists.facets)
-    seed_sum = jnp.stack([jnp.sum(c_seed.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1)
+    seed_sum = lists.facets.put(jnp.stack([jnp.sum(c_seed.relation.w * g.s * g.n[a], axis=0) for a in range(2)], 1), n)
     assert np.max(np.abs(np.asarray(c.fields.deficit + seed_sum)[near_wall])) > 1e-2 * scale
 
 

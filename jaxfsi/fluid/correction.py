@@ -16,7 +16,7 @@ is halved and a still fluid slides down it (measured: 0.1 m/s in a 0.3 m tank).
   MUSCL gradients; the ``2 p_i d_i`` part, which carries the zero-pressure free surface and
   cancels against the walls, is kept as it is. The price: pair forces are not antisymmetric
   where ``C_i != I`` (particles within ``2h`` of a wall), so momentum and energy are
-  exchanged only approximately there (docs/theory.md §1.7).
+  exchanged only approximately there (docs/theory.md §1.8).
 """
 
 from __future__ import annotations
@@ -35,9 +35,10 @@ class AbstractCorrection(eqx.Module):
     needs_tensor: eqx.AbstractClassVar[bool]
 
     @abc.abstractmethod
-    def matrix(self, b: Array, wall_m: Array) -> Array | None:
-        """``C_i`` (N, d, d) from ``B_i`` (N, d, d) and the wall tensor
-        ``M_i = sum_k s_k W_ik n_k n_k^T`` (N, d, d), or ``None`` for the identity."""
+    def matrix(self, b: Array, wall_m: Array | None) -> Array | None:
+        """``C_i`` (M, d, d) from ``B_i`` (M, d, d) and the wall tensor
+        ``M_i = sum_k s_k W_ik n_k n_k^T`` (M, d, d) of the same particles (the wall rows),
+        or ``None`` for the identity."""
 
 
 class NoCorrection(AbstractCorrection):

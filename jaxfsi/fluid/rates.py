@@ -134,22 +134,37 @@ def facet_relation(
     if slots is None:
         slots = dense_slots(state.x.shape[0], facets.count)
     geom = slot_geometry(state.x, facets, slots)
-    w = model.wall_weight(model.kernel, model.h, geom, fields.deficit)
+    w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit))
     return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
 
 
 def _correction(model: SPHALE, fields: ParticleFields, relation: WallRelation) -> Array | None:
-    """The model's gradient correction ``C_i`` (N, d, d) at this stage, or None."""
+    """The model's gradient correction ``C_i - I`` (R, d, d) on the wall rows, or None.
+
+    Every correction is the identity away from walls (jaxfsi/fluid/correction.py), except
+    :class:`~jaxfsi.fluid.correction.KernelRenormalisation`, which the caller applies to all
+    particles (``relation.slots.rows`` is then irrelevant)."""
     if not model.correction.needs_tensor:
         return None
     g = relation.geom
     d = len(g.n)
     sw = g.s * jnp.where(g.mask, model.kernel.w(g.r, model.h), 0.0)
     wall_m = jnp.stack([jnp.stack([slot_sum(sw * g.n[a] * g.n[b]) for b in range(d)], -1) for a in range(d)], -2)
-    return model.correction.matrix(fields.tensor, wall_m)
+    return model.correction.matrix(relation.slots.take(fields.tensor), wall_m)
 
 
-def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, c: Array | None):
+def _apply_correction(c: Array | None, slots: FacetSlots, v: Array, full: bool) -> Array:
+    """``C_i v_i`` for ``v`` (N, d): ``c`` holds ``C_i`` of the wall rows (or of every
+    particle when ``full``); elsewhere ``C_i = I``."""
+    if c is None:
+        return v
+    if full or slots.rows is None:
+        return correction.apply(c, v)
+    vr = slots.take(v)
+    return v + slots.put(correction.apply(c, vr) - vr, v.shape[0])
+
+
+def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, fix):
     """Interior fluxes: the mass and momentum rates (N,), (N, d).
 
     MUSCL reconstructs ``p`` and ``v`` at the pair midpoint; the acoustic solver uses the
@@ -163,9 +178,9 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     rho, p, z = fields.rho, fields.p, fields.z
     q = rho / z  # 1/c per particle: the pair's linearised EOS needs no division
     grad_p, grad_v = fields.grad_p, fields.grad_v
-    if c is not None:  # corrected gradients for the reconstruction
-        grad_p = correction.apply(c, grad_p)
-        grad_v = jnp.stack([correction.apply(c, grad_v[:, a, :]) for a in range(d)], axis=1)
+    # corrected gradients for the reconstruction (``fix``: v -> C v, jaxfsi/fluid/correction.py)
+    grad_p = fix(grad_p)
+    grad_v = jnp.stack([fix(grad_v[:, a, :]) for a in range(d)], axis=1)
     gp = _columns(grad_p)
     gv = [[grad_v[:, a, b] for b in range(d)] for a in range(d)]
 
@@ -208,7 +223,7 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     dmass, dmv = _over_slots(nbr, body, (zero, (zero,) * d))
     # sum_j omega_j 2 p_E grad W = 2 p_i d_i + sum_j omega_j 2 (p_E - p_i) grad W: the
     # correction acts on the gradient part only (jaxfsi/fluid/correction.py)
-    dmv = correction.apply(c, jnp.stack(dmv, axis=1))
+    dmv = fix(jnp.stack(dmv, axis=1))
     return dmass, dmv - (2.0 * omega * p)[:, None] * fields.deficit
 
 
@@ -228,18 +243,25 @@ def stage_rates(
     (their velocity is the rate of ``state.wall_x``). Returns the rates and the facet
     pressures ``p_k`` (K,), Pa; the force of the fluid on facet ``k`` is ``p_k s_k n_k``.
     """
-    dmass, dmv = _pair_flux(model, state, fields, nbr, _correction(model, fields, relation))
-    d = state.x.shape[1]
+    n, d = state.x.shape
     w, geom, slots = relation.w, relation.geom, relation.slots
-    u_n = normal_velocity(state.v, geom)  # (S_w, N)
+    c = _correction(model, fields, relation)
+    full = isinstance(model.correction, correction.KernelRenormalisation)
+    if full and c is not None:  # every particle: B_i^-1 (the wall rows' tensor is not enough)
+        c = model.correction.matrix(fields.tensor, None)
+    dmass, dmv = _pair_flux(model, state, fields, nbr, lambda v: _apply_correction(c, slots, v, full))
+    # wall terms on the wall rows (S_w, R), spread back to the particles
+    omega_r, p_r, z_r = slots.take(state.omega), slots.take(fields.p), slots.take(fields.z)
+    u_n = normal_velocity(slots.take(state.v), geom)
     v_slot = slots.gather(v_fb)
-    p_e = wall_pressure(fields.p[None, :], fields.z[None, :], u_n, v_slot)
+    p_e = wall_pressure(p_r[None, :], z_r[None, :], u_n, v_slot)
     sw = 2.0 * w * geom.s
     div_v = sum(fields.grad_v[:, a, a] for a in range(d))
-    domega = state.omega * (div_v + slot_sum(sw * (v_slot - u_n)))
-    wall_force = jnp.stack([slot_sum(sw * p_e * geom.n[a]) for a in range(d)], axis=1)
-    dmv = dmv - state.omega[:, None] * wall_force + state.mass[:, None] * model.gravity
-    p_k = slots.facet_sum(2.0 * state.omega[None, :] * w * p_e, facets.count)
+    wall_div = slots.put(slot_sum(sw * (v_slot - u_n)), n)
+    domega = state.omega * (div_v + wall_div)
+    wall_force = slots.put(jnp.stack([omega_r * slot_sum(sw * p_e * geom.n[a]) for a in range(d)], axis=1), n)
+    dmv = dmv - wall_force + state.mass[:, None] * model.gravity
+    p_k = slots.facet_sum(2.0 * omega_r[None, :] * w * p_e, facets.count)
     wall_v = v_fb[pressure_facets, None] * facets.n[pressure_facets]
     return Rates(x=state.v, mv=dmv, omega=domega, mass=dmass, wall_x=wall_v), p_k
 

@@ -23,7 +23,7 @@ from jax import Array
 
 from . import cells
 from .neighbours import Neighbours
-from .walls import FacetSlots
+from .walls import FacetSlots, compact_rows
 
 
 class SearchConfig(eqx.Module):
@@ -38,6 +38,7 @@ class SearchConfig(eqx.Module):
         cell_capacity: particles per cell.
         facet_capacity: facet slots per particle.
         facet_cell_capacity: facet centres per cell.
+        row_capacity: particles that may see a facet at once (the wall rows).
     """
 
     grid: cells.CellGrid
@@ -47,10 +48,15 @@ class SearchConfig(eqx.Module):
     cell_capacity: int = eqx.field(static=True)
     facet_capacity: int = eqx.field(static=True)
     facet_cell_capacity: int = eqx.field(static=True)
+    row_capacity: int = eqx.field(static=True, default=0)
+
+    def __check_init__(self):
+        if self.row_capacity < 1:
+            raise ValueError(f"row_capacity must be >= 1 (got {self.row_capacity})")
 
     @property
-    def capacities(self) -> tuple[int, int, int, int]:
-        return (self.capacity, self.cell_capacity, self.facet_capacity, self.facet_cell_capacity)
+    def capacities(self) -> tuple[int, int, int, int, int]:
+        return (self.capacity, self.cell_capacity, self.facet_capacity, self.facet_cell_capacity, self.row_capacity)
 
     @property
     def radius(self) -> float:
@@ -73,6 +79,7 @@ class SearchConfig(eqx.Module):
             cell_capacity=cell(self.cell_capacity, int(lists.max_cell_count)),
             facet_capacity=slots(self.facet_capacity, int(lists.max_facet_count)),
             facet_cell_capacity=cell(self.facet_cell_capacity, int(lists.max_facet_cell_count)),
+            row_capacity=slots(self.row_capacity, int(lists.max_rows)),
         )
 
 
@@ -89,6 +96,7 @@ class NeighbourLists(eqx.Module):
     max_cell_count: Array
     max_facet_count: Array
     max_facet_cell_count: Array
+    max_rows: Array  # int32 (): largest number of wall rows seen
     builds: Array  # int32 (): number of builds (for the rebuild statistics)
 
 
@@ -96,17 +104,20 @@ def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
     """Fresh lists for particles ``x`` (N, d) and facet centres ``facet_x`` (K, d)."""
     pp = cells.build(x, cfg.grid, cfg.radius, cfg.capacity, cfg.cell_capacity)
     pf = cells.build_cross(x, facet_x, cfg.grid, cfg.radius, cfg.facet_capacity, cfg.facet_cell_capacity)
+    slots, rows = compact_rows(pf.neighbours.idx, pf.neighbours.mask, cfg.row_capacity)
+    bad = pp.overflow | pf.overflow | (rows > cfg.row_capacity)
     return NeighbourLists(
         pairs=pp.neighbours,
-        facets=FacetSlots(idx=pf.neighbours.idx, mask=pf.neighbours.mask),
+        facets=slots,
         x_ref=x,
-        overflow=pp.overflow | pf.overflow,
-        incomplete=pp.overflow | pf.overflow,
+        overflow=bad,
+        incomplete=bad,
         outside=pp.outside,
         max_count=pp.max_count,
         max_cell_count=pp.max_cell_count,
         max_facet_count=pf.max_count,
         max_facet_cell_count=pf.max_cell_count,
+        max_rows=rows,
         builds=jnp.ones((), jnp.int32),
     )
 
@@ -124,6 +135,7 @@ def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
         max_cell_count=jnp.maximum(old.max_cell_count, new.max_cell_count),
         max_facet_count=jnp.maximum(old.max_facet_count, new.max_facet_count),
         max_facet_cell_count=jnp.maximum(old.max_facet_cell_count, new.max_facet_cell_count),
+        max_rows=jnp.maximum(old.max_rows, new.max_rows),
         builds=old.builds + 1,
     )
 

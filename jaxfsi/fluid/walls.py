@@ -27,7 +27,7 @@ get them from the cell-list search (:func:`jaxfsi.fluid.cells.build_cross`). Per
   is ``w_ik = max(0, -n . d_i) W_ik / sum_k s_k W_ik`` (the 1-D form); the tangential part
   of ``d_i`` (a free surface meeting the wall) is not the wall's and is left alone (the
   pseudo-inverse drops the null direction of ``M_i``). At a corner ``M_i`` is regular and
-  the deficit is shared between the two walls. ``docs/theory.md`` §1.4 derives it.
+  the deficit is shared between the two walls. ``docs/theory.md`` §1.3 and §1.7 derive it.
 """
 
 from __future__ import annotations
@@ -49,13 +49,18 @@ RANK_TOLERANCE = 1e-3
 
 
 class FacetSlots(eqx.Module):
-    """The facets each particle sees: ``idx`` (S_w, N) facet index, ``mask`` (S_w, N).
+    """The facets the particles see: ``idx`` (S_w, R) facet index, ``mask`` (S_w, R).
 
-    ``dense`` (static): slot ``s`` is facet ``s`` for every particle (``S_w`` = facet count).
+    The ``R`` columns are the *wall rows*: the particles ``rows`` (R,) that see any facet
+    (2-D: a few percent of the particles, so the wall terms cost little), padded with
+    ``row_mask = False``; ``rows = None`` means every particle, in order (``R = N``).
+    ``dense`` (static): slot ``s`` is facet ``s`` for every particle (1-D scenes).
     """
 
     idx: Array
     mask: Array
+    rows: Array | None = None
+    row_mask: Array | None = None
     dense: bool = eqx.field(static=True, default=False)
 
     @property
@@ -63,17 +68,47 @@ class FacetSlots(eqx.Module):
         return self.idx.shape[0]
 
     def gather(self, values: Array) -> Array:
-        """Per-facet ``values`` (K,) at every slot, (S_w, N)."""
+        """Per-facet ``values`` (K,) at every slot, (S_w, R)."""
         if self.dense:
             return jnp.broadcast_to(values[:, None], self.idx.shape)
         return values[self.idx]
 
+    def take(self, particle_values: Array) -> Array:
+        """Per-particle values (N, ...) at the wall rows, (R, ...)."""
+        return particle_values if self.rows is None else particle_values[self.rows]
+
+    def put(self, row_values: Array, n: int) -> Array:
+        """Per-row values (R, ...) spread back to all ``n`` particles (zero elsewhere)."""
+        if self.rows is None:
+            return row_values
+        keep = self.row_mask.reshape(self.row_mask.shape + (1,) * (row_values.ndim - 1))
+        zeros = jnp.zeros((n,) + row_values.shape[1:], row_values.dtype)
+        return zeros.at[self.rows].add(jnp.where(keep, row_values, 0.0))
+
     def facet_sum(self, values: Array, n_facets: int) -> Array:
-        """Sum of per-slot ``values`` (S_w, N) into their facets, (K,)."""
+        """Sum of per-slot ``values`` (S_w, R) into their facets, (K,)."""
         values = jnp.where(self.mask, values, 0.0)
         if self.dense:
             return jnp.sum(values, axis=1)
         return jax.ops.segment_sum(values.ravel(), self.idx.ravel(), num_segments=n_facets)
+
+
+def compact_rows(idx: Array, mask: Array, capacity: int) -> tuple[FacetSlots, Array]:
+    """Facet slots (S_w, N) of every particle -> slots of the particles that see a facet,
+    at most ``capacity`` of them. Returns the slots and their count (overflow if > capacity)."""
+    has = jnp.any(mask, axis=0) if mask.shape[0] < 2 else _any_rows(mask)
+    count = jnp.sum(has, dtype=jnp.int32)
+    (rows,) = jnp.nonzero(has, size=capacity, fill_value=0)
+    rows = rows.astype(jnp.int32)
+    row_mask = jnp.arange(capacity) < count
+    return FacetSlots(idx=idx[:, rows], mask=mask[:, rows] & row_mask[None, :], rows=rows, row_mask=row_mask), count
+
+
+def _any_rows(mask: Array) -> Array:
+    out = mask[0]
+    for s in range(1, mask.shape[0]):
+        out = out | mask[s]
+    return out
 
 
 def dense_slots(n_particles: int, n_facets: int) -> FacetSlots:
@@ -93,9 +128,10 @@ class SlotGeometry(eqx.Module):
 
 
 def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeometry:
-    """Distances and facet data per slot for particle positions ``x`` (N, d)."""
+    """Distances and facet data per slot (S_w, R) for particle positions ``x`` (N, d)."""
     d = x.shape[1]
-    rel = [slots.gather(facets.x[:, a]) - x[None, :, a] for a in range(d)]
+    xr = slots.take(x)
+    rel = [slots.gather(facets.x[:, a]) - xr[None, :, a] for a in range(d)]
     sq = sum(c * c for c in rel)
     safe = jnp.where(sq > 0.0, sq, 1.0)
     r = jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
@@ -106,9 +142,9 @@ def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeomet
 class AbstractWallWeight(eqx.Module):
     @abc.abstractmethod
     def __call__(self, kernel: WendlandC2, h, geom: SlotGeometry, deficit: Array) -> Array:
-        """Wall weights ``w_ik`` (m^-d) per slot, (S_w, N), zero on masked slots.
+        """Wall weights ``w_ik`` (m^-d) per slot, (S_w, R), zero on masked slots.
 
-        ``deficit`` is the kernel deficit ``d_i`` (N, d), 1/m."""
+        ``deficit`` is the kernel deficit ``d_i`` of the wall rows (R, d), 1/m."""
 
 
 class KernelWallWeight(AbstractWallWeight):
@@ -159,7 +195,7 @@ class LatticeWallWeight(AbstractWallWeight):
         wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
         sw = geom.s * wk
         m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
-        lam = _filtered_solve(m, [-deficit[:, a] for a in range(d)])
+        lam = _filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
         return wk * jnp.maximum(ln, 0.0)
 
@@ -167,7 +203,7 @@ class LatticeWallWeight(AbstractWallWeight):
 class WallRelation(eqx.Module):
     """The fluid's facet relation ``K v_fb + p = g`` (seed eq. 3) and the weights behind it."""
 
-    w: Array  # (S_w, N) wall weights per slot
+    w: Array  # (S_w, R) wall weights per slot (R wall rows)
     slots: FacetSlots
     geom: SlotGeometry
     K: Array  # (K,) Pa s/m
@@ -185,7 +221,7 @@ class WallRelation(eqx.Module):
 
 
 def normal_velocity(v: Array, geom: SlotGeometry) -> Array:
-    """``v_i . n_k`` per slot, (S_w, N)."""
+    """``v_i . n_k`` per slot, (S_w, R), for the wall rows' velocities ``v`` (R, d)."""
     return sum(v[None, :, a] * geom.n[a] for a in range(v.shape[1]))
 
 
@@ -194,8 +230,9 @@ def wall_relation(
 ) -> WallRelation:
     """Assemble ``K_fc`` and ``g_f`` (seed eq. 3) from the particle fields.
 
-    Shapes: ``w`` (S_w, N), ``omega, p, z`` (N,), ``v`` (N, d).
+    Shapes: ``w`` (S_w, R), ``omega, p, z`` (N,), ``v`` (N, d) (taken at the wall rows).
     """
+    omega, p, z, v = slots.take(omega), slots.take(p), slots.take(z), slots.take(v)
     two_w = 2.0 * omega[None, :] * w
     k_fc = slots.facet_sum(two_w * z[None, :], n_facets)
     g_f = slots.facet_sum(two_w * (p[None, :] + z[None, :] * normal_velocity(v, geom)), n_facets)

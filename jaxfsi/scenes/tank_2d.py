@@ -146,9 +146,17 @@ def build_flow(
         cell_capacity=int(2.0 * (grid.cell_size / f.dx) ** 2) + 4,
         facet_capacity=int(4.0 * radius / f.dx) + 4,
         facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
+        row_capacity=wall_rows(x, tank, radius),
     )
     fm = flow.FlowModel(fluid=model, walls=walls, dt=jnp.asarray(time_step(f, v_max), dtype))
     return fm, cfg, fluid0
+
+
+def wall_rows(x: np.ndarray, tank: TankParams, radius: float) -> int:
+    """Room for the particles within ``radius`` of a tank wall: 1.5 x those at the start
+    + 64 (the host grows it when the wetted walls grow, e.g. the dam-break front)."""
+    near = (x[:, 0] < radius) | (x[:, 0] > tank.width - radius) | (x[:, 1] < radius) | (x[:, 1] > tank.height - radius)
+    return min(x.shape[0], int(1.5 * near.sum()) + 64)
 
 
 def pressure_field(model: flow.FlowModel, fluid) -> np.ndarray:
