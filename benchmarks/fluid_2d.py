@@ -40,9 +40,7 @@ def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
     import jax
     import numpy as np
 
-    from jaxfsi.fluid import boundary, flow
-    from jaxfsi.fluid import rates as fr
-    from jaxfsi.fluid import verlet
+    from jaxfsi.fluid import flow, verlet
     from jaxfsi.scenes import dam_break as db
 
     base_mb = _rss_mb()
