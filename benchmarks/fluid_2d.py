@@ -155,7 +155,7 @@ def _profile(model, cfg, state) -> dict:
     fields = jax.jit(lambda s: fr.particle_fields(m, s, lists.pairs))(f)
     relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets))(f, fields)
     v0 = jax.numpy.zeros(facets.count, f.x.dtype)
-    c = jax.jit(lambda fl, r: fr._correction(m, fl, r))(fields, relation)
+    c = jax.jit(lambda s, fl, r: fr._correction(m, s, lists.pairs, fl, r))(f, fields, relation)
     return {
         "neighbour_build": t(lambda x: verlet.build(cfg, x, model.walls.rigid.x), f.x),
         "gradient_pass": t(lambda s: fr.particle_fields(m, s, lists.pairs), f),

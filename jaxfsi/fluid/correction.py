@@ -32,7 +32,8 @@ from .walls import RANK_TOLERANCE
 
 
 class AbstractCorrection(eqx.Module):
-    needs_tensor: eqx.AbstractClassVar[bool]
+    needs_tensor: eqx.AbstractClassVar[bool]  # needs B_i
+    everywhere: eqx.AbstractClassVar[bool]  # acts away from walls too (else on the wall rows only)
 
     @abc.abstractmethod
     def matrix(self, b: Array, wall_m: Array | None) -> Array | None:
@@ -43,6 +44,7 @@ class AbstractCorrection(eqx.Module):
 
 class NoCorrection(AbstractCorrection):
     needs_tensor: ClassVar[bool] = False
+    everywhere: ClassVar[bool] = False
 
     def matrix(self, b, wall_m):
         return None
@@ -74,6 +76,7 @@ class KernelRenormalisation(AbstractCorrection):
 
     min_eigenvalue: float = 0.3
     needs_tensor: ClassVar[bool] = True
+    everywhere: ClassVar[bool] = True
 
     def __check_init__(self):
         if not 0.0 < self.min_eigenvalue <= 1.0:
@@ -100,6 +103,7 @@ class WallTangentRenormalisation(AbstractCorrection):
 
     min_eigenvalue: float = 0.3
     needs_tensor: ClassVar[bool] = True
+    everywhere: ClassVar[bool] = False
 
     def __check_init__(self):
         if not 0.0 < self.min_eigenvalue <= 1.0:

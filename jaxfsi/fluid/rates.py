@@ -38,7 +38,7 @@ class ParticleFields(eqx.Module):
     grad_p: Array  # (N, d) Pa/m
     grad_v: Array  # (N, d, d) grad_v[i, a, b] = d v_a / d x_b, 1/s
     deficit: Array  # (N, d) kernel deficit sum_j omega_j grad_i W_ij, 1/m
-    tensor: Array | None  # (N, d, d) B_i = sum_j omega_j grad_i W_ij (x) (x_j - x_i), if the correction needs it
+    tensor: Array | None  # (N, d, d) B_i = sum_j omega_j grad_i W_ij (x) (x_j - x_i), if needed everywhere
 
 
 class Rates(eqx.Module):
@@ -88,7 +88,7 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     n, d = state.x.shape
     xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
 
-    tensor = model.correction.needs_tensor
+    tensor = model.correction.needs_tensor and model.correction.everywhere  # else on the wall rows only
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
     def body(s, acc):
@@ -138,19 +138,43 @@ def facet_relation(
     return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
 
 
-def _correction(model: SPHALE, fields: ParticleFields, relation: WallRelation) -> Array | None:
-    """The model's gradient correction ``C_i - I`` (R, d, d) on the wall rows, or None.
+def _tensor(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array) -> Array:
+    """``B_i = sum_j omega_j grad_i W_ij (x) (x_j - x_i)`` (R, d, d) of the particles ``rows``."""
+    d = state.x.shape[1]
+    sub = Neighbours(idx=nbr.idx[:, rows], mask=nbr.mask[:, rows])
+    xc = _columns(state.x)
+    xr = [c[rows] for c in xc]
+    pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
-    Every correction is the identity away from walls (jaxfsi/fluid/correction.py), except
-    :class:`~jaxfsi.fluid.correction.KernelRenormalisation`, which the caller applies to all
-    particles (``relation.slots.rows`` is then irrelevant)."""
+    def body(s, acc):
+        j = sub.idx[s]
+        rel = [xc[a][j] - xr[a] for a in range(d)]
+        sq = sum(c * c for c in rel)
+        r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # NaN-safe at r = 0
+        g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * state.omega[j]
+        return tuple(acc[k] + g * rel[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
+
+    zero = jnp.zeros(rows.shape[0], state.x.dtype)
+    entry = dict(zip(pairs_ab, _over_slots(sub, body, (zero,) * len(pairs_ab))))
+    return jnp.stack([jnp.stack([entry[min(a, b), max(a, b)] for b in range(d)], -1) for a in range(d)], -2)
+
+
+def _correction(
+    model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, relation: WallRelation
+) -> Array | None:
+    """The model's gradient correction ``C_i`` (R, d, d) on the wall rows (elsewhere the
+    identity), or (N, d, d) for a correction that acts everywhere, or None."""
     if not model.correction.needs_tensor:
         return None
+    if model.correction.everywhere:
+        return model.correction.matrix(fields.tensor, None)
     g = relation.geom
     d = len(g.n)
     sw = g.s * jnp.where(g.mask, model.kernel.w(g.r, model.h), 0.0)
     wall_m = jnp.stack([jnp.stack([slot_sum(sw * g.n[a] * g.n[b]) for b in range(d)], -1) for a in range(d)], -2)
-    return model.correction.matrix(relation.slots.take(fields.tensor), wall_m)
+    slots = relation.slots
+    rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
+    return model.correction.matrix(_tensor(model, state, nbr, rows), wall_m)
 
 
 def _apply_correction(c: Array | None, slots: FacetSlots, v: Array, full: bool) -> Array:
@@ -245,10 +269,8 @@ def stage_rates(
     """
     n, d = state.x.shape
     w, geom, slots = relation.w, relation.geom, relation.slots
-    c = _correction(model, fields, relation)
-    full = isinstance(model.correction, correction.KernelRenormalisation)
-    if full and c is not None:  # every particle: B_i^-1 (the wall rows' tensor is not enough)
-        c = model.correction.matrix(fields.tensor, None)
+    c = _correction(model, state, nbr, fields, relation)
+    full = model.correction.everywhere
     dmass, dmv = _pair_flux(model, state, fields, nbr, lambda v: _apply_correction(c, slots, v, full))
     # wall terms on the wall rows (S_w, R), spread back to the particles
     omega_r, p_r, z_r = slots.take(state.omega), slots.take(fields.p), slots.take(fields.z)
