@@ -63,10 +63,10 @@ class SearchConfig(eqx.Module):
         return self.support + self.skin
 
     def grown(self, lists: NeighbourLists) -> SearchConfig:
-        """Capacities large enough for what ``lists`` found (+25 % slots, doubled cells)."""
+        """Capacities large enough for what ``lists`` found (+10 % slots, doubled cells)."""
 
         def slots(cap, need):
-            return cap if need <= cap else max(cap + 1, math.ceil(1.25 * need))
+            return cap if need <= cap else max(cap + 1, math.ceil(1.1 * need) + 2)
 
         def cell(cap, need):
             while cap < need:

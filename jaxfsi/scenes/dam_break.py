@@ -77,15 +77,31 @@ def reference_series(p: DamBreakParams, t: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def errors(p: DamBreakParams, series: dict, ref: dict, t: np.ndarray, t_max_T: float = 3.0) -> dict:
-    """Largest relative front error against Martin & Moyce for ``T <= t_max_T`` (at their points)."""
+    """Front error against Martin & Moyce for ``T <= t_max_T`` (at their points): the
+    largest and mean relative error, and — a diagnostic of a start-up delay — the time
+    shift ``dT`` (in ``T``, searched in [0, 0.5]) that minimises the largest error, with
+    that error."""
     tt, z = martin_moyce.data()
     keep = tt <= t_max_T
-    t_data = tt[keep] / np.sqrt(2.0 * p.fluid.g / p.column_width)
-    sim = np.interp(t_data, t, series["front_position"]) / p.column_width
-    valid = t_data <= t[-1]
-    rel = np.abs(sim[valid] - z[keep][valid]) / z[keep][valid]
+    scale = np.sqrt(2.0 * p.fluid.g / p.column_width)
+    T_sim = np.asarray(t) * scale
+    Z_sim = np.asarray(series["front_position"]) / p.column_width
+
+    def err(shift):
+        T_data = tt[keep] - shift
+        valid = (T_data >= T_sim[0]) & (T_data <= T_sim[-1])
+        rel = np.abs(np.interp(T_data[valid], T_sim, Z_sim) - z[keep][valid]) / z[keep][valid]
+        return rel, int(valid.sum())
+
+    rel, count = err(0.0)
+    nan = float("nan")
+    shifts = np.linspace(0.0, 0.5, 51)
+    worst = [err(s)[0].max() if err(s)[1] == count and count else np.inf for s in shifts]
+    best = int(np.argmin(worst)) if count else 0
     return {
-        "front_error_max_T_le_3": float(rel.max()) if rel.size else float("nan"),
-        "front_error_mean_T_le_3": float(rel.mean()) if rel.size else float("nan"),
-        "front_points_compared": int(valid.sum()),
+        "front_error_max_T_le_3": float(rel.max()) if count else nan,
+        "front_error_mean_T_le_3": float(rel.mean()) if count else nan,
+        "front_points_compared": count,
+        "best_shift_T": float(shifts[best]) if count else nan,
+        "front_error_max_shifted": float(worst[best]) if count else nan,
     }

@@ -136,13 +136,15 @@ def build_flow(
     radius = 2.0 * h + skin
     margin = 2.0 * radius
     grid = make_grid([-margin, -margin], [tank.width + margin, tank.height + margin], radius)
-    # capacities: lattice count within the radius + 20 % (the host grows them on overflow)
-    area = math.pi * (radius / f.dx) ** 2
+    # capacities: what the initial lattice needs + a small margin; the pair passes loop over
+    # every slot, so spare slots cost time (the host grows them on overflow)
+    k = np.arange(-math.ceil(radius / f.dx), math.ceil(radius / f.dx) + 1)
+    lattice = int(np.sum(np.hypot(*np.meshgrid(k, k)) * f.dx < radius)) - 1
     cfg = verlet.SearchConfig(
         grid=grid,
         support=2.0 * h,
         skin=skin,
-        capacity=int(1.2 * area) + 2,
+        capacity=lattice + 4,
         cell_capacity=int(2.0 * (grid.cell_size / f.dx) ** 2) + 4,
         facet_capacity=int(4.0 * radius / f.dx) + 4,
         facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
