@@ -27,6 +27,7 @@ import numpy as np
 from . import __version__
 from .fluid import flow
 from .io.hdf5 import RunWriter
+from .io.xdmf import write_xdmf
 from .scenes import dam_break
 from .scenes.params import flatten
 from .scenes.registry import get
@@ -233,6 +234,7 @@ def run_fluid_scene(
                 {"kind": "experiment", "source": "Martin & Moyce 1952, n^2 = 2 (T = t sqrt(2 g / a), Z = z / a)"},
             )
         writer.close()
+        write_xdmf(out / "run.h5")  # ParaView: particles as a time series
         (out / "summary.json").write_text(json.dumps(summary, indent=2))
         if plots:
             x_final = np.asarray(final.x)

@@ -59,6 +59,24 @@ def _attrs(path):
         return {k: (v.decode() if isinstance(v, bytes) else v) for k, v in f.attrs.items()}
 
 
+def _check_xdmf(out):
+    """run.xdmf: one time grid per snapshot, every HDF reference names a dataset of run.h5
+    whose shape matches the declared dimensions (what ParaView needs to open it)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(out / "run.xdmf").getroot()
+    grids = root.findall(".//Grid[@CollectionType='Spatial']")
+    with h5py.File(out / "run.h5", "r") as f:
+        assert len(grids) == f["snapshots/t"].shape[0] >= 2
+        times = [float(g.find("Time").get("Value")) for g in grids]
+        np.testing.assert_allclose(times, f["snapshots/t"][:], rtol=1e-8)
+        refs = [d for d in root.iter("DataItem") if d.get("Format") == "HDF"]
+        assert refs
+        for d in refs:
+            fname, path = d.text.split(":")
+            assert fname == "run.h5"
+            assert tuple(int(n) for n in d.get("Dimensions").split()) == f[path].shape
+
 def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
     assert rc == 0, stderr
     assert "run.gif" in stdout
@@ -78,6 +96,8 @@ def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
     assert attrs["steps"] == summary["steps"] and attrs["dt"] == summary["dt"]
     assert attrs["fluid.correction"] == "wall-tangent" and "tank.width" in attrs and "command" in attrs
     assert "jax_version" in attrs and "jaxfsi_version" in attrs
+    _check_xdmf(out)
+
     n, k, npart = summary["steps"] + 1, 4, summary["particles"]  # snapshots: initial + 3
     dtype = np.dtype(precision)
     with h5py.File(out / "run.h5", "r") as f:
