@@ -25,20 +25,23 @@ def energy_series(r: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     side's update sees it and their difference (seed eq. 11), and the totals.
 
     ``total = fluid + solid`` with the solid's algorithmic energy (explicit Newmark's
-    conserved quantity); ``total_closed`` adds the work the fluid did on its own moving
+    conserved quantity) and, under gravity, each side's potential energy (``fluid`` and
+    ``solid`` include it; zero without gravity); ``total_closed`` adds the work the fluid did on its own moving
     (pressure) facets, so it is the quantity that only dissipation may lower.
     """
-    fluid = r["fluid_kinetic"] + r["fluid_internal"]
-    solid = r["solid_kinetic"] + r["solid_strain"] + r["solid_algorithmic"]
+    fluid = r["fluid_kinetic"] + r["fluid_internal"] + r["fluid_potential"]
+    solid = r["solid_kinetic"] + r["solid_strain"] + r["solid_algorithmic"] + r["solid_potential"]
     interface = r["work_solid"] - r["work_fluid"]
     walls = np.cumsum(r["work_walls"])
     return {
         "t": r["t"],
         "fluid_kinetic": r["fluid_kinetic"],
         "fluid_internal": r["fluid_internal"],
+        "fluid_potential": r["fluid_potential"],
         "solid_kinetic": r["solid_kinetic"],
         "solid_strain": r["solid_strain"],
         "solid_algorithmic": r["solid_algorithmic"],
+        "solid_potential": r["solid_potential"],
         "solid_rebase": r["solid_rebase"],
         "fluid": fluid,
         "solid": solid,
@@ -131,6 +134,7 @@ def run_scene(name: str, params, out: str | Path | None = None, progress: bool =
     ref = scene.reference_series(params, r["t"]) if scene.reference_series else None
     errs = scene.errors(params, series, ref) if (ref is not None and scene.errors) else {}
     e0 = float(energy["total_closed"][0])
+    checks = scene.check(params, model, result.state) if scene.check else {}
     summary = {
         **info,
         "wall_time_s": result.wall_time_s,
@@ -146,6 +150,8 @@ def run_scene(name: str, params, out: str | Path | None = None, progress: bool =
         },
         "jaxfsi_version": __version__,
     }
+    if checks:
+        summary["checks"] = checks
     if writer is not None:
         if ref is not None:
             writer.write("reference", {"t": r["t"], **ref}, {"kind": "exact"})

@@ -17,6 +17,7 @@ from ..fluid.boundary import facet_velocities as _fluid_facet_velocities
 from ..fluid.model import SPHALE
 from ..fluid.neighbours import Neighbours
 from ..fluid.state import FluidState, WallFacets
+from ..fluid.walls import FacetSlots
 from ..solid.newmark import SolidModel
 from ..solid.state import SolidState
 from .interface import InterfaceMap
@@ -26,7 +27,12 @@ class CoupledModel(eqx.Module):
     """Everything that defines a coupled problem except its state (a differentiable pytree).
 
     ``section`` converts the fluid's energies and momentum to the whole body (1-D: the
-    column's cross-section, m^2; 2-D: the unit depth).
+    column's cross-section, m^2; 2-D: the unit depth). ``facet_slots`` lists the facets
+    (``[interface | rigid | pressure]`` indices) each particle sees; ``None`` means all of
+    them (1-D). Like ``neighbours`` it is fixed: a scene whose particles move farther than
+    the lists' skin must rebuild them (the 2-D fluid-only loop does, jaxfsi.fluid.flow).
+    ``probes`` (P,) int32 names solid nodes whose displacement every step records
+    (``StepRecord.u_probe``); ``None`` records none.
     """
 
     fluid: SPHALE
@@ -35,6 +41,8 @@ class CoupledModel(eqx.Module):
     solid: SolidModel
     interface: InterfaceMap
     section: Array | float
+    facet_slots: FacetSlots | None = None
+    probes: Array | None = None
 
     @property
     def n_interface(self) -> int:
@@ -66,11 +74,13 @@ class StepRecord(eqx.Module):
     lam: Array  # (K,) multiplier used by the fluid's corrector in this step, Pa
     fluid_kinetic: Array
     fluid_internal: Array
+    fluid_potential: Array  # gravity: -section sum_i m_i g . x_i (0 without gravity)
     solid_kinetic: Array
     solid_strain: Array
     solid_algorithmic: (
         Array  # the scheme's correction to kinetic + strain: -dt_s^2/8 a'Ma (E_alg), + f.du/2 for GC (E+)
     )
+    solid_potential: Array  # of the constant body load: -f_body . u (0 without one)
     solid_rebase: Array  # change of the algorithmic term when a^n is re-based on a new Lambda
     work_fluid: Array  # interface work given by the fluid in this step (its update's view)
     work_solid: Array  # interface work received by the solid (its update's view)
@@ -79,18 +89,44 @@ class StepRecord(eqx.Module):
     wall_impulse: Array  # (d,) impulse of the fluid on all its facets in this step, N s
     interface_impulse_fluid: Array  # (d,) impulse of the fluid on the interface facets, N s
     interface_impulse_solid: Array  # (d,) impulse the solid's update received, N s
+    u_probe: Array  # (P, d) displacement of the model's probe nodes at the end, m
+
+
+def potentials(model: CoupledModel, fluid: FluidState, solid: SolidState) -> tuple[Array, Array]:
+    """Potential energies (J) of the constant body loads: fluid ``-section sum_i m_i g . x_i``
+    and solid ``-f_body . u``. With them, gravity's work is part of the energy balance
+    (both are zero where there is no gravity, e.g. the 1-D scenes)."""
+    g = model.fluid.gravity
+    fluid_pot = -model.section * jnp.sum(fluid.mass * jnp.sum(fluid.x * g[None, :], axis=-1))
+    return fluid_pot, -jnp.sum(model.solid.f_body * solid.u)
+
+
+def probe_displacements(model: CoupledModel, solid: SolidState) -> Array:
+    """Displacements (P, d), m, of the probe nodes (``(0, d)`` without probes)."""
+    if model.probes is None:
+        return solid.u[:0]
+    return solid.u[model.probes]
 
 
 def stage_cache(model: CoupledModel, fluid: FluidState, u: Array) -> StageCache:
     """Fluid fields and facet relation with the interface in the configuration ``X + u``."""
     facets = assemble_facets(model.interface.facets(model.solid.mesh.X, u), model.walls, fluid)
     fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
-    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets))
+    return StageCache(
+        facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets, model.facet_slots)
+    )
 
 
 def facet_velocities(model: CoupledModel, cache: StageCache, v_interface: Array) -> Array:
     """All facet normal velocities (m/s): interface given, rigid zero, pressure from eq. (3)."""
     return _fluid_facet_velocities(model.walls, cache.relation, v_interface)
+
+
+def interface_pressure(model: CoupledModel, cache: StageCache, v_interface: Array) -> Array:
+    """The fluid's pressure (K,), Pa, on the interface facets moving at ``v_interface`` (K,)
+    (seed eq. 3 on the interface rows only; any number of facets)."""
+    itf, _, _ = model.slices()
+    return cache.relation.g[itf] - cache.relation.K[itf] * v_interface
 
 
 def fluid_rates(model: CoupledModel, fluid: FluidState, cache: StageCache, v_interface: Array):

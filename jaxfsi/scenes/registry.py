@@ -7,14 +7,14 @@ from collections.abc import Callable
 
 import jax
 
-from . import dam_break, shock_1d, still_tank
+from . import dam_break, hydrostatic_plate, shock_1d, still_tank
 from .params import Precision
 
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
     """A scene. ``kind`` picks the runner: ``"coupled"`` (:func:`jaxfsi.runner.run_scene`,
-    fluid + solid, 1-D) or ``"fluid"`` (:func:`jaxfsi.runner_fluid.run_fluid_scene`, a 2-D
+    fluid + solid, 1-D and 2-D) or ``"fluid"`` (:func:`jaxfsi.runner_fluid.run_fluid_scene`, a 2-D
     fluid in its rigid tank); the signatures below are those of each kind."""
 
     name: str
@@ -29,7 +29,7 @@ class Scene:
     precision: Callable = lambda p: p.precision.value
     kind: str = "coupled"
     monitor: Callable | None = None  # fluid: params -> traced monitor(model, fluid) -> {name: scalar}
-    check: Callable | None = None  # fluid: (params, model, final fluid state) -> {name: value}
+    check: Callable | None = None  # (params, model, final fluid | coupled state) -> {name: value}, in the summary
 
 
 def _steps_1d(p, scheme) -> int:
@@ -64,6 +64,18 @@ SCENES: dict[str, Scene] = {
         snapshot=shock_1d.snapshot,
         reference_series=shock_1d.reference_series,
         errors=shock_1d.errors,
+    ),
+    hydrostatic_plate.NAME: Scene(
+        name=hydrostatic_plate.NAME,
+        summary="2-D water column on a clamped elastic plate, hydrostatic start (seed §4.2)",
+        params=hydrostatic_plate.HydrostaticPlateParams,
+        build=hydrostatic_plate.build,
+        steps=_steps_1d,
+        monitors=hydrostatic_plate.monitors,
+        snapshot=hydrostatic_plate.snapshot,
+        reference_series=hydrostatic_plate.reference_series,
+        errors=hydrostatic_plate.errors,
+        check=hydrostatic_plate.check,
     ),
     still_tank.NAME: Scene(
         name=still_tank.NAME,

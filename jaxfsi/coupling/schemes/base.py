@@ -17,6 +17,8 @@ from ..system import (
     StepRecord,
     energies,
     initial_multiplier,
+    potentials,
+    probe_displacements,
     stage_cache,
     wall_impulse,
     walls_work,
@@ -121,6 +123,7 @@ class AbstractScheme(eqx.Module):
         itf = model.interface
         fk, fi = energies(model, new.fluid, None, self.dt_s)[:2]
         sk, ss, sa = self.solid_energy(model, new.solid)
+        fp, sp = potentials(model, new.fluid, new.solid)
         return StepRecord(
             t=new.t,
             p_interface=p_end,
@@ -129,9 +132,11 @@ class AbstractScheme(eqx.Module):
             lam=lam,
             fluid_kinetic=fk,
             fluid_internal=fi,
+            fluid_potential=fp,
             solid_kinetic=sk,
             solid_strain=ss,
             solid_algorithmic=sa,
+            solid_potential=sp,
             solid_rebase=jnp.zeros_like(sa) if rebase is None else rebase,
             work_fluid=fluid["work_fluid"],
             work_solid=work_solid,
@@ -140,6 +145,7 @@ class AbstractScheme(eqx.Module):
             wall_impulse=fluid["wall_impulse"],
             interface_impulse_fluid=fluid["interface_impulse_fluid"],
             interface_impulse_solid=impulse_solid,
+            u_probe=probe_displacements(model, new.solid),
         )
 
     @abc.abstractmethod

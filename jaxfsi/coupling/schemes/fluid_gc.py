@@ -32,7 +32,7 @@ from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, fluid_rates, newmark_operator, stage_cache
+from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure, newmark_operator, stage_cache
 from .base import FluidFinerScheme, fluid_side, summed
 
 
@@ -87,7 +87,7 @@ class FluidGC(FluidFinerScheme):
             new,
             out,
             lam=p_bar,
-            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            p_end=interface_pressure(model, c1, itf.B(solid1.v)),
             work_solid=jnp.sum((solid1.u - s0.u) * f),
             impulse_solid=self.dt * jnp.sum(f, axis=0),
             rebase=rebase,

@@ -37,7 +37,7 @@ from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, fluid_rates, newmark_operator, stage_cache
+from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure, newmark_operator, stage_cache
 from .base import SolidFinerScheme
 
 
@@ -99,7 +99,7 @@ class GC(_SolidFinerBase):
             v_fb_h,
             self.dt,
             lam=jnp.mean(lam, axis=0),
-            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            p_end=interface_pressure(model, c1, itf.B(solid1.v)),
             work_solid=jnp.sum(w),
             impulse_solid=jnp.sum(imp, axis=0),
         )
@@ -146,7 +146,7 @@ class GCInterpolated(_SolidFinerBase):
             v_fb_h,
             self.dt,
             lam=lam_last,
-            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            p_end=interface_pressure(model, c1, itf.B(solid1.v)),
             work_solid=jnp.sum(w),
             impulse_solid=jnp.sum(imp, axis=0),
         )

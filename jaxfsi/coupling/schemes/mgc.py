@@ -33,7 +33,7 @@ from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
-from ..system import CoupledModel, CoupledState, fluid_rates, stage_cache
+from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure, stage_cache
 from .base import SolidFinerScheme
 
 
@@ -113,7 +113,7 @@ class MGC(SolidFinerScheme):
             v_fb_h,
             dt,
             lam=lam,
-            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            p_end=interface_pressure(model, c1, itf.B(solid1.v)),
             work_solid=jnp.sum((solid1.u - st.solid.u) * f),
             impulse_solid=dt * jnp.sum(f, axis=0),
             rebase=rebase,

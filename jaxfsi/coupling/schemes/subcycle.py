@@ -33,6 +33,7 @@ from ..system import (
     CoupledModel,
     CoupledState,
     fluid_rates,
+    interface_pressure,
     newmark_operator,
     stage_cache,
 )
@@ -142,7 +143,7 @@ class FluidSubcycle(FluidFinerScheme):
             new,
             out,
             lam=p_bar,
-            p_end=c1.relation.pressure(itf.B(solid1.v))[iface],
+            p_end=interface_pressure(model, c1, itf.B(solid1.v)),
             work_solid=jnp.sum((solid1.u - s0.u) * 0.5 * (f0 + f1)),
             impulse_solid=0.5 * self.dt * jnp.sum(f0 + f1, axis=0),
         )
