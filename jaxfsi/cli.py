@@ -1,5 +1,5 @@
 """Command line: ``jaxfsi run SCENE [--set name=value ...] [--out DIR]``, ``jaxfsi show SCENE``,
-``jaxfsi list``.
+``jaxfsi list``, ``jaxfsi identify SCENE --data FILE.h5 --fit NAME[=GUESS] ...``.
 
 Bad parameters print one line on stderr and exit with status 2 (no traceback); a run that
 stops on NaN or blow-up prints one line and exits with status 3, its files kept.
@@ -31,7 +31,91 @@ def _parser() -> argparse.ArgumentParser:
     show = sub.add_parser("show", help="list a scene's parameters with units and defaults")
     show.add_argument("scene")
     sub.add_parser("list", help="list the scenes")
+    _identify_parser(sub)
     return ap
+
+
+def _identify_parser(sub) -> None:
+    idf = sub.add_parser(
+        "identify",
+        help="fit parameters to the /series/ of a run file",
+        description="Fit physical parameters of SCENE to a monitored series of a run file (its /series/ "
+        "group); the other parameters come from the file's attributes, then --set. Writes identify.json, "
+        "fit.png and misfit.png.",
+    )
+    idf.add_argument("scene")
+    idf.add_argument("--data", required=True, metavar="FILE.h5", help="run file written by `jaxfsi run`")
+    idf.add_argument(
+        "--fit",
+        action="append",
+        default=[],
+        required=True,
+        metavar="NAME[=GUESS]",
+        help="parameter to fit (repeatable), e.g. --fit solid.E=3e10; default guess: the file's value",
+    )
+    idf.add_argument(
+        "--bounds", action="append", default=[], metavar="NAME=LO:HI", help="bounds (default: guess/10 .. guess*10)"
+    )
+    idf.add_argument("--linear", action="append", default=[], metavar="NAME", help="fit NAME itself, not its log")
+    idf.add_argument("--series", default="interface_displacement", help="monitored series to fit")
+    idf.add_argument("--noise", default="auto", help="noise standard deviation of the series (auto: estimated)")
+    idf.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "lbfgs", "adam"])
+    idf.add_argument("--loss", default="least-squares", choices=["least-squares", "huber"])
+    idf.add_argument("--max-iterations", type=int, default=None)
+    idf.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    idf.add_argument("--out", default=None, help="output directory (default: runs/SCENE-identify)")
+    idf.add_argument("--no-plots", action="store_true", help="skip the figures")
+
+
+def _number(text: str, what: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"{what} must be a number (got {text!r})") from None
+
+
+def _identify(args, scene) -> int:
+    from .diff import LBFGS, Adam, FitParameter, GaussNewton, Huber, LeastSquares, identify
+    from .diff.data import read_observation, read_params
+    from .scenes.params import apply_overrides
+
+    guesses: dict[str, float | None] = {}
+    for item in args.fit:
+        name, _, guess = item.partition("=")
+        guesses[name.strip()] = _number(guess, f"--fit {name} guess") if guess else None
+    bounds: dict[str, tuple[float, float]] = {}
+    for item in args.bounds:
+        name, eq, rng = item.partition("=")
+        lo, colon, hi = rng.partition(":")
+        if not eq or not colon:
+            raise ValueError(f"--bounds expects NAME=LO:HI (got {item!r})")
+        if name.strip() not in guesses:
+            raise ValueError(f"--bounds {name.strip()}: not a fitted parameter (give --fit {name.strip()})")
+        bounds[name.strip()] = (_number(lo, f"lower bound of {name}"), _number(hi, f"upper bound of {name}"))
+    fit = [
+        FitParameter(
+            n,
+            initial=g,
+            lower=bounds.get(n, (None, None))[0],
+            upper=bounds.get(n, (None, None))[1],
+            log=n not in args.linear,
+        )
+        for n, g in guesses.items()
+    ]
+    noise = None if args.noise.strip().lower() == "auto" else _number(args.noise, "--noise")
+    obs = read_observation(args.data, args.series, noise)
+    params = apply_overrides(read_params(args.data, scene.params), args.sets)
+    kw = {} if args.max_iterations is None else {"max_iterations": args.max_iterations}
+    method = {"gauss-newton": GaussNewton, "lbfgs": LBFGS, "adam": Adam}[args.method](**kw)
+    loss = Huber() if args.loss == "huber" else LeastSquares()
+    result = identify(scene.name, params, fit, obs, method=method, loss=loss)
+    out = args.out or f"runs/{scene.name}-identify"
+    paths = result.save(out, plots=not args.no_plots)
+    brief = result.to_json()
+    brief.pop("history")
+    print(json.dumps(brief, indent=2))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
 
 
 def _fail(message: str, status: int) -> int:
@@ -54,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
                 print(f"{s.name:24s} {s.summary}")
             return 0
         scene = get(args.scene)
+        if args.command == "identify":
+            return _identify(args, scene)
         params = apply_overrides(scene.params(), args.sets if args.command == "run" else [])
         if args.command == "show":
             rows = describe(params)

@@ -299,12 +299,26 @@ def scheme(p: Shock1DParams):
 def build(p: Shock1DParams):
     """Validate and build ``(model, scheme, fluid_state, solid_state)``."""
     validate(p)
+    model, fluid0, solid0 = assemble(p)
+    return model, scheme(p), fluid0, solid0
+
+
+#: float parameters that :func:`assemble` accepts as JAX tracers (``jaxfsi.diff``
+#: differentiates through it); every other field is structure (sizes, options, steps).
+TRACEABLE = ("fluid.rho0", "fluid.c0", "load.p0", "solid.E", "solid.rho", "solid.area")
+
+
+def assemble(p: Shock1DParams):
+    """The arrays of :func:`build` without validation and time steps: ``(model, fluid_state,
+    solid_state)``. The fields named in :data:`TRACEABLE` may hold JAX tracers here."""
     dt = dtype_of(p)
     f, s, ld = p.fluid, p.solid, p.load
     n = f.particles
     dx = f.length / n
     h = f.h_factor * dx
     kernel = fl.WendlandC2(dim=1)
+    with jax.ensure_compile_time_eval():  # host-side constant, also when traced
+        beta = fl.lattice_beta(kernel, f.h_factor) if f.beta_correction else 1.0
     held = ld.kind is LoadKind.HELD
     p_init = 0.0 if held else ld.p0
     if f.eos is EOSKind.LINEAR:
@@ -312,12 +326,12 @@ def build(p: Shock1DParams):
         rho_init = f.rho0
     else:
         eos = fl.TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=jnp.asarray(7.0, dt))
-        rho_init = float(fl.TaitEOS(rho0=f.rho0, c0=f.c0, gamma=7.0).density(p_init))
+        rho_init = fl.TaitEOS(rho0=f.rho0, c0=f.c0, gamma=7.0).density(p_init)  # a float, or a tracer
     fluid_model = fl.SPHALE(
         eos=eos,
         kernel=kernel,
         h=jnp.asarray(h, dt),
-        beta=jnp.asarray(fl.lattice_beta(kernel, f.h_factor) if f.beta_correction else 1.0, dt),
+        beta=jnp.asarray(beta, dt),
         gravity=jnp.zeros(1, dt),
         reconstruction=fl.MUSCL() if f.reconstruction is ReconstructionKind.MUSCL else fl.FirstOrder(),
         wall_weight=fl.LatticeWallWeight() if f.wall_weight is WallWeightKind.LATTICE else fl.KernelWallWeight(),
@@ -360,7 +374,7 @@ def build(p: Shock1DParams):
     )
     zeros = jnp.zeros((s.elements + 1, 1), dt)
     solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
-    return model, scheme(p), fluid0, solid0
+    return model, fluid0, solid0
 
 
 # --- what a run of this scene reports -------------------------------------------------
