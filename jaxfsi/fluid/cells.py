@@ -253,6 +253,19 @@ def _compact(words, lo, n_words: int, order, capacity: int, default):
     return idx, mask, total
 
 
+def _result(idx, mask, total, max_cell, outside, radius, grid: CellGrid, capacity: int, cell_capacity: int):
+    """The search result with its status flags (module docstring)."""
+    max_count = jnp.max(total)
+    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > grid.cell_size)
+    return NeighbourSearch(
+        neighbours=Neighbours(idx=idx, mask=mask),
+        overflow=overflow,
+        max_count=max_count,
+        max_cell_count=max_cell,
+        outside=outside,
+    )
+
+
 def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
     """Neighbour lists of the positions ``x`` (N, d), m: every ``j != i`` with
     ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, in no particular order;
@@ -280,15 +293,7 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
     words, lo, n_words = _strip_words(xs, scid, xs, start, strides, 3 * cell_capacity, q, radius)
     inv = jnp.zeros(n, jnp.int32).at[order].set(q)
     idx, mask, total = _compact(words[:, inv], lo[:, inv], n_words, order, capacity, q)
-    max_count = jnp.max(total)
-    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > grid.cell_size)
-    return NeighbourSearch(
-        neighbours=Neighbours(idx=idx, mask=mask),
-        overflow=overflow,
-        max_count=max_count,
-        max_cell_count=max_cell,
-        outside=outside,
-    )
+    return _result(idx, mask, total, max_cell, outside, radius, grid, capacity, cell_capacity)
 
 
 def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
@@ -317,16 +322,7 @@ def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int,
     xq = [x[:, a] for a in range(x.shape[1])]
     words, lo, n_words = _strip_words(xq, cid_q, xs, start, strides, 3 * cell_capacity, None, radius)
     idx, mask, total = _compact(words, lo, n_words, order, capacity, jnp.zeros(n, jnp.int32))
-    max_count = jnp.max(total)
-    outside = out_s + out_q
-    overflow = (max_count > capacity) | (max_cell > cell_capacity) | (outside > 0) | (radius > grid.cell_size)
-    return NeighbourSearch(
-        neighbours=Neighbours(idx=idx, mask=mask),
-        overflow=overflow,
-        max_count=max_count,
-        max_cell_count=max_cell,
-        outside=outside,
-    )
+    return _result(idx, mask, total, max_cell, out_s + out_q, radius, grid, capacity, cell_capacity)
 
 
 _build_jit = jax.jit(build, static_argnames=("capacity", "cell_capacity"))
