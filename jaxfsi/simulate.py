@@ -16,19 +16,12 @@ import numpy as np
 
 from .coupling.schemes.base import AbstractScheme
 from .coupling.system import CoupledModel, CoupledState, StepRecord
+from .errors import SimulationError
 from .io.progress import Progress
 
 #: record fields that only the fluid side produces / only the solid side produces
 FLUID_FIELDS = ("fluid_kinetic", "fluid_internal", "fluid_momentum", "work_fluid", "wall_impulse", "p_interface")
 SOLID_FIELDS = ("solid_kinetic", "solid_strain", "solid_algorithmic", "u_interface", "v_interface", "work_solid")
-
-
-class SimulationError(RuntimeError):
-    """A run stopped: NaN or blow-up at ``step`` (1-based macro step) in ``subdomain``."""
-
-    def __init__(self, message: str, step: int, subdomain: str, t: float):
-        super().__init__(message)
-        self.step, self.subdomain, self.t = step, subdomain, t
 
 
 @dataclasses.dataclass

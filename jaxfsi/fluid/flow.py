@@ -3,7 +3,7 @@
 ``step`` = refresh the neighbour lists (Verlet skin, :mod:`jaxfsi.fluid.verlet`) + one RK2
 mid-point step. :func:`simulate` runs compiled chunks of ``lax.scan`` on the host, re-runs a
 chunk with larger buffers when a list overflowed (a neighbour is never dropped), and stops
-with :class:`~jaxfsi.simulate.SimulationError` (subdomain ``fluid``) on NaN, blow-up or a
+with :class:`~jaxfsi.errors.SimulationError` (subdomain ``fluid``) on NaN, blow-up or a
 particle leaving the domain.
 """
 
@@ -19,6 +19,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from ..errors import SimulationError
 from ..io.progress import Progress
 from . import rates as fr
 from . import verlet
@@ -147,8 +148,6 @@ def simulate(
     capacities (and recompiled). NaN, a kinetic + internal energy above ``blow_up`` times its
     scale, or a particle outside the grid box raises ``SimulationError`` naming the step.
     """
-    from ..simulate import SimulationError  # host-loop error type shared with the coupled runs
-
     if steps < 1:
         raise ValueError(f"steps must be >= 1 (got {steps})")
     chunk = max(1, min(chunk, steps))

@@ -96,7 +96,7 @@ class FacetSlots(eqx.Module):
 def compact_rows(idx: Array, mask: Array, capacity: int) -> tuple[FacetSlots, Array]:
     """Facet slots (S_w, N) of every particle -> slots of the particles that see a facet,
     at most ``capacity`` of them. Returns the slots and their count (overflow if > capacity)."""
-    has = jnp.any(mask, axis=0) if mask.shape[0] < 2 else _any_rows(mask)
+    has = _any_rows(mask)
     count = jnp.sum(has, dtype=jnp.int32)
     (rows,) = jnp.nonzero(has, size=capacity, fill_value=0)
     rows = rows.astype(jnp.int32)
@@ -105,6 +105,7 @@ def compact_rows(idx: Array, mask: Array, capacity: int) -> tuple[FacetSlots, Ar
 
 
 def _any_rows(mask: Array) -> Array:
+    """``any`` over the short slot axis, unrolled (see :func:`~jaxfsi.fluid.vec.slot_sum`)."""
     out = mask[0]
     for s in range(1, mask.shape[0]):
         out = out | mask[s]
