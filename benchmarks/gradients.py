@@ -2,15 +2,16 @@
 checkpointed chunks) and forward mode, with compile time apart and peak memory.
 
     python benchmarks/gradients.py [--case 1d] [--steps 100000] [--repeats 3]
+    python benchmarks/gradients.py --case 2d-plate        # 100 macro steps, merged into the JSON
 
 Each measurement runs in its own subprocess so that its peak resident memory (``ru_maxrss``)
 is its own; the compiled program's XLA temporary buffers are reported too, and, compiled
 but not run, the reverse-mode buffers of a plain scan against checkpointed chunks at a few
 run lengths (the O(steps) against O(sqrt(steps)) growth). Times: median of ``--repeats``
-runs after compilation. Writes benchmarks/results/gradients.json.
+runs after compilation. Writes benchmarks/results/gradients.json: the 1-D case at the top
+level, the 2-D case under the key ``"2d-plate"``; running one case keeps the other's entries.
 
-Cases are functions in CASES returning ``(ParametricRun, objective)``; a 2-D case is added
-there (its scene needs an ``assemble`` that accepts tracers, see jaxfsi/diff/scenes.py).
+Cases are functions in CASES returning ``(ParametricRun, objective)``.
 """
 
 from __future__ import annotations
@@ -30,6 +31,13 @@ jax.config.update("jax_enable_x64", True)
 from _common import write  # noqa: E402
 
 NAMES = ("solid.E", "fluid.c0", "load.p0")
+NAMES_2D = ("plate.E", "plate.rho", "fluid.c0")
+#: the 2-D case's size: fluid lattice spacing (m), plate mesh, MGC step ratio
+DX_2D, PLATE_MESH_2D, M_2D = 0.1, (10, 1), 50
+#: default number of steps of each case
+DEFAULT_STEPS = {"1d": 100_000, "2d-plate": 100}
+#: default run lengths of the compile-only memory table (the 2-D reverse-mode compile is minutes)
+DEFAULT_SCALING = {"1d": "1000,10000,100000", "2d-plate": ""}
 
 
 def case_1d(steps: int):
@@ -57,9 +65,31 @@ def case_1d(steps: int):
     return run, objective
 
 
-# A 2-D case goes here, e.g. "2d-plate": case_2d_plate (same signature), once a 2-D coupled
-# scene is registered in jaxfsi.diff.scenes.DIFF_SCENES.
-CASES = {"1d": case_1d}
+def case_2d_plate(steps: int):
+    """hydrostatic-plate at dx = 0.1 m (200 particles) on a Q9 10 x 1 plate, MGC with m = 50
+    (dt_s = 0.9 x the solid limit, dt_f = 50 dt_s = 0.146 ms), MUSCL fluxes; the objective is
+    the time mean of the mid-span deflection (m)."""
+    import jax.numpy as jnp
+
+    from jaxfsi.diff import ParametricRun
+    from jaxfsi.scenes import hydrostatic_plate as hp
+
+    nx, ny = PLATE_MESH_2D
+    p = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=DX_2D), plate=hp.PlateParams(nx=nx, ny=ny), m=M_2D)
+    dt = float(hp.scheme(p).dt_macro)
+    p = dataclasses.replace(p, t_end=steps * dt, snapshots=0)
+    run = ParametricRun(hp.NAME, p, NAMES_2D, steps=steps)
+
+    def objective(run):
+        def J(v):
+            return jnp.mean(run.series(v)["midspan_deflection"])
+
+        return J
+
+    return run, objective
+
+
+CASES = {"1d": case_1d, "2d-plate": case_2d_plate}
 
 
 def _measure(case: str, steps: int, mode: str, repeats: int, chunk: int | None, per_step: bool = True) -> dict:
@@ -78,7 +108,7 @@ def _measure(case: str, steps: int, mode: str, repeats: int, chunk: int | None, 
     elif mode == "reverse":
         fn = jax.value_and_grad(J)
     elif mode == "forward-mode":
-        fn = jax.jacfwd(J)  # all parameters at once: len(NAMES) tangents
+        fn = jax.jacfwd(J)  # all parameters at once: one tangent per parameter
     else:
         raise ValueError(mode)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -121,13 +151,17 @@ def _subprocess(case: str, steps: int, mode: str, repeats: int, chunk: int | Non
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", default="1d", choices=sorted(CASES))
-    ap.add_argument("--steps", type=int, default=100_000)
+    ap.add_argument("--steps", type=int, default=None, help="default: 100000 (1d), 100 (2d-plate)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--chunk", type=int, default=None, help="chunk length (default ceil(sqrt(steps)); 0: no chunks)")
-    ap.add_argument("--scaling", default="1000,10000,100000", help="run lengths of the compile-only memory table")
+    ap.add_argument(
+        "--scaling", default=None, help="run lengths of the compile-only memory table (1d: 1000,10000,100000)"
+    )
     ap.add_argument("--no-per-step", action="store_true", help="chunks without a checkpoint on each step")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    args.steps = DEFAULT_STEPS[args.case] if args.steps is None else args.steps
+    args.scaling = DEFAULT_SCALING[args.case] if args.scaling is None else args.scaling
     if args.worker:
         print(json.dumps(_measure(args.case, args.steps, args.worker, args.repeats, args.chunk, not args.no_per_step)))
         return
@@ -143,9 +177,10 @@ def main():
         f"XLA temp {rev['xla_temp_MB']:.1f} MB, chunk {rev['chunk']}"
     )
     fm = _subprocess(args.case, args.steps, "forward-mode", args.repeats, args.chunk)
+    names = NAMES if args.case == "1d" else NAMES_2D
     print(
         f"forward mode   : compile {fm['compile_s']:.1f} s, median {fm['median_s']:.2f} s "
-        f"({fm['median_s'] / fwd['median_s']:.2f}x forward, {len(NAMES)} tangents), peak RSS "
+        f"({fm['median_s'] / fwd['median_s']:.2f}x forward, {len(names)} tangents), peak RSS "
         f"{fm['peak_rss_MB']:.0f} MB"
     )
     scaling = []
@@ -157,20 +192,44 @@ def main():
                 f"reverse, {n:7d} steps, {'plain scan' if chunk == 0 else 'chunked'}: XLA temp "
                 f"{row['xla_temp_MB']:.1f} MB"
             )
-    write(
-        "gradients",
-        {
-            "case": args.case,
-            "description": CASES[args.case].__doc__,
-            "parameters": list(NAMES),
-            "forward": fwd,
-            "reverse": rev,
-            "forward_mode": fm,
-            "ratio_reverse_to_forward": rev["median_s"] / fwd["median_s"],
-            "ratio_forward_mode_to_forward": fm["median_s"] / fwd["median_s"],
-            "memory_scaling_compile_only": scaling,
-        },
-    )
+    payload = {
+        "case": args.case,
+        "description": CASES[args.case].__doc__,
+        "parameters": list(names),
+        "forward": fwd,
+        "reverse": rev,
+        "forward_mode": fm,
+        "ratio_reverse_to_forward": rev["median_s"] / fwd["median_s"],
+        "ratio_forward_mode_to_forward": fm["median_s"] / fwd["median_s"],
+        "memory_scaling_compile_only": scaling,
+    }
+    if args.case != "1d":  # reverse mode against forward mode: the same derivatives
+        g_rev, g_fm = rev["value"][1], fm["value"]
+        payload["reverse_vs_forward_mode_rel"] = {n: abs(g_rev[n] - g_fm[n]) / abs(g_fm[n]) for n in names}
+    _merge(args.case, payload)
+
+
+def _merge(case: str, payload: dict) -> None:
+    """Write ``payload`` into results/gradients.json: the 1-D case at the top level, another
+    case under its name (with its own environment), keeping what the other cases wrote."""
+    from _common import RESULTS, environment
+
+    path = RESULTS / "gradients.json"
+    old = json.loads(path.read_text()) if path.exists() else {}
+    others = {k: v for k, v in old.items() if k in CASES and k != "1d"}
+    if case == "1d":
+        write("gradients", {**payload, **others})
+    else:
+        top = {k: v for k, v in old.items() if k not in CASES and k != "environment"}
+        write(
+            "gradients",
+            {
+                "environment": old.get("environment", environment()),
+                **top,
+                **others,
+                case: {"environment": environment(), **payload},
+            },
+        )
 
 
 if __name__ == "__main__":

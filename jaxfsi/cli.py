@@ -156,6 +156,10 @@ def main(argv: list[str] | None = None) -> int:
             from .runner import run_scene
 
             figures = "interface.png, energy.png"
+            if scene.dimension == 2:
+                figures += ", frame.png, run.gif, run.xdmf"
+            if scene.figures is not None:
+                figures += " and the scene's own figures"
         from .simulate import SimulationError
 
         out = args.out or f"runs/{scene.name}"

@@ -17,6 +17,7 @@ import numpy as np
 from .coupling.schemes.base import AbstractScheme
 from .coupling.system import CoupledModel, CoupledState, StepRecord
 from .errors import SimulationError
+from .fluid import verlet
 from .io.progress import Progress
 
 #: record fields that only the fluid side produces / only the solid side produces
@@ -31,6 +32,9 @@ class RunOutput:
     steps: int
     wall_time_s: float  # run time after compilation
     compile_time_s: float
+    builds: int = 0  # neighbour-list builds (schemes that rebuild them, jaxfsi.coupling.moving)
+    reallocations: int = 0  # chunks re-run with grown list buffers
+    scheme: AbstractScheme | None = None  # the scheme finally used (grown capacities)
 
 
 def records_to_numpy(rec: StepRecord) -> dict[str, np.ndarray]:
@@ -111,25 +115,48 @@ def simulate(
         raise ValueError(f"steps must be >= 1 (got {steps})")
     chunk = min(chunk or steps, steps)
     t0 = time.perf_counter()
-    aux = jax.jit(scheme.prepare)(model)
-    state = jax.jit(scheme.init)(model, fluid0, solid0)
-    rec0 = _stack0(jax.jit(scheme.initial_record)(model, state))
-    full = _compiled_chunk(model, scheme, aux, state, chunk)
-    rest = steps % chunk
-    tail = _compiled_chunk(model, scheme, aux, state, rest) if rest else None
+    aux = _call("prepare")(scheme, model)
+    state = _call("init")(scheme, model, fluid0, solid0)
+    rec0 = _stack0(_call("initial_record")(scheme, model, state))
+    compiled: dict[int, object] = {}
+
+    def fn(length: int):
+        if length not in compiled:
+            compiled[length] = _compiled_chunk(model, scheme, aux, state, length)
+        return compiled[length]
+
+    fn(chunk)
+    if steps % chunk:
+        fn(steps % chunk)
     compile_time = time.perf_counter() - t0
     e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
-    base_scale, wall_work = max(abs(e0), 1e-30), 0.0
+    # gravity's potential energy can turn into kinetic energy (a collapsing column): it is
+    # part of the scale that a blow-up is measured against
+    gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
+    base_scale, wall_work = max(abs(e0) + gravity, 1e-30), 0.0
     if on_chunk:
         on_chunk(rec0, state)
     parts = [rec0]
     bar = Progress(steps, label=label, enabled=progress)
-    done = 0
+    done, builds, reallocs, rerun_time = 0, 0, 0, 0.0
     t_run = time.perf_counter()
     try:
         while done < steps:
-            fn = full if steps - done >= chunk else tail
-            state_new, rec = fn(model, scheme, aux, state)
+            length = min(chunk, steps - done)
+            if state.lists is not None:
+                state = dataclasses.replace(state, lists=verlet.clear_flags(state.lists))
+            state_new, rec = fn(length)(model, scheme, aux, state)
+            if state_new.lists is not None:
+                lists = jax.device_get(state_new.lists)
+                if bool(lists.overflow):
+                    tr = time.perf_counter()
+                    scheme, state = _regrow(model, scheme, state, lists, done, length)
+                    compiled.clear()
+                    fn(length)
+                    reallocs += 1
+                    rerun_time += time.perf_counter() - tr
+                    continue
+                builds += int(lists.builds)
             recs = records_to_numpy(jax.device_get(rec))
             wall_work += float(np.nansum(np.abs(recs["work_walls"])))
             try:
@@ -148,6 +175,36 @@ def simulate(
             bar.update(done, f"t = {float(recs['t'][-1]):.4g} s")
     finally:
         bar.close()
-    wall = time.perf_counter() - t_run
+    wall = time.perf_counter() - t_run - rerun_time
     records = {k: np.concatenate([p[k] for p in parts], axis=0) for k in rec0}
-    return RunOutput(records=records, state=state, steps=steps, wall_time_s=wall, compile_time_s=compile_time)
+    return RunOutput(
+        records=records,
+        state=state,
+        steps=steps,
+        wall_time_s=wall,
+        compile_time_s=compile_time + rerun_time,
+        builds=builds,
+        reallocations=reallocs,
+        scheme=scheme,
+    )
+
+
+def _regrow(model, scheme, state, lists, done: int, length: int):
+    """After a chunk whose neighbour lists overflowed: the scheme with grown capacities and
+    ``state`` (the chunk's start) with fresh lists of them. A particle outside the search
+    grid is a :class:`SimulationError` (it left the tank)."""
+    if int(lists.outside) > 0:
+        raise SimulationError(
+            f"{int(lists.outside)} particles left the domain box during steps {done + 1}..{done + length} in the fluid",
+            done + 1,
+            "fluid",
+            float(state.t),
+        )
+    scheme = scheme.grown(lists)
+    return scheme, _call("rebuilt")(scheme, model, state)
+
+
+def _call(method: str):
+    """``scheme.method(*args)`` compiled with the scheme as an argument (its arrays traced,
+    its static fields part of the compiled signature)."""
+    return jax.jit(lambda scheme, *args: getattr(scheme, method)(*args))

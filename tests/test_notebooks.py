@@ -29,4 +29,9 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
 
 
 def test_there_are_notebooks():
-    assert {p.name for p in NOTEBOOKS} >= {"01_shock_1d.ipynb", "02_multistep.ipynb", "03_identify_1d.ipynb"}
+    assert {p.name for p in NOTEBOOKS} >= {
+        "01_shock_1d.ipynb",
+        "02_multistep.ipynb",
+        "03_identify_1d.ipynb",
+        "04_identify_plate.ipynb",
+    }

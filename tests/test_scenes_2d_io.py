@@ -77,6 +77,7 @@ def _check_xdmf(out):
             assert fname == "run.h5"
             assert tuple(int(n) for n in d.get("Dimensions").split()) == f[path].shape
 
+
 def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
     assert rc == 0, stderr
     assert "run.gif" in stdout

@@ -17,6 +17,7 @@ from ..fluid.boundary import facet_velocities as _fluid_facet_velocities
 from ..fluid.model import SPHALE
 from ..fluid.neighbours import Neighbours
 from ..fluid.state import FluidState, WallFacets
+from ..fluid.verlet import NeighbourLists
 from ..fluid.walls import FacetSlots
 from ..solid.newmark import SolidModel
 from ..solid.state import SolidState
@@ -54,7 +55,9 @@ class CoupledModel(eqx.Module):
 
 class CoupledState(eqx.Module):
     """State carried by the time loop. ``cache`` holds the fluid relation at ``(fluid, solid.u)``;
-    ``lam`` the interface pressure of the solid's last load (Pa, (K,))."""
+    ``lam`` the interface pressure of the solid's last load (Pa, (K,)); ``lists`` the
+    neighbour lists of a scheme that rebuilds them as the fluid and the solid move
+    (:class:`jaxfsi.coupling.moving.MovingInterface`; ``None``: the model's fixed lists)."""
 
     fluid: FluidState
     solid: SolidState
@@ -62,6 +65,7 @@ class CoupledState(eqx.Module):
     n: Array  # step count (int)
     cache: StageCache
     lam: Array
+    lists: NeighbourLists | None = None
 
 
 class StepRecord(eqx.Module):

@@ -180,7 +180,8 @@ class IdentificationProblem:
         self.scene, self.names, self.coords = scene, names, coords
         self.observation, self.loss = observation, loss or LeastSquares()
         self.run = ParametricRun(scene, base, names, checkpoint=checkpoint or Chunked())
-        available = ds.scene.monitors({k: np.zeros((1, 1)) for k in _record_names()})
+        # only the names are used: rows of (1, 2, 2) fit any scene's indexing (1-D and 2-D probes)
+        available = ds.scene.monitors({k: np.zeros((1, 2, 2)) for k in _record_names()})
         if observation.series not in available:
             raise ValueError(f"series must be one of {', '.join(available)} (got {observation.series!r})")
         noise = observation.noise if observation.noise is not None else estimate_noise(observation.y)

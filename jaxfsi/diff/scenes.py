@@ -15,7 +15,7 @@ import itertools
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
-from ..scenes import registry, shock_1d
+from ..scenes import hydrostatic_plate, registry, shock_1d
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +49,16 @@ def _shock_1d_auto_steps(p: shock_1d.Shock1DParams) -> shock_1d.Shock1DParams:
     return dataclasses.replace(p, dt_f=None, dt_s=None)
 
 
+def _plate_fix_steps(
+    p: hydrostatic_plate.HydrostaticPlateParams, dt_f: float, dt_s: float, m: int
+) -> hydrostatic_plate.HydrostaticPlateParams:
+    return dataclasses.replace(p, dt_f=dt_f, dt_s=dt_s, m=m)
+
+
+def _plate_auto_steps(p: hydrostatic_plate.HydrostaticPlateParams) -> hydrostatic_plate.HydrostaticPlateParams:
+    return dataclasses.replace(p, dt_f=None, dt_s=None)
+
+
 #: Scenes that can be differentiated. A 2-D scene joins by giving its builder an
 #: ``assemble(params)`` that accepts tracers in its physical fields, and an entry here.
 DIFF_SCENES: dict[str, DiffScene] = {
@@ -61,10 +71,19 @@ DIFF_SCENES: dict[str, DiffScene] = {
         time_steps=shock_1d.time_steps,
         fix_steps=_shock_1d_fix_steps,
     ),
+    hydrostatic_plate.NAME: DiffScene(
+        scene=registry.get(hydrostatic_plate.NAME),
+        traceable=hydrostatic_plate.TRACEABLE,
+        assemble=hydrostatic_plate.assemble,
+        scheme=hydrostatic_plate.scheme,
+        validate=hydrostatic_plate.validate,
+        time_steps=hydrostatic_plate.time_steps,
+        fix_steps=_plate_fix_steps,
+    ),
 }
 
 #: How each scene's step sizes are reset to "derived from the stability limits".
-_AUTO_STEPS: dict[str, Callable] = {shock_1d.NAME: _shock_1d_auto_steps}
+_AUTO_STEPS: dict[str, Callable] = {shock_1d.NAME: _shock_1d_auto_steps, hydrostatic_plate.NAME: _plate_auto_steps}
 
 
 def get(name: str) -> DiffScene:
@@ -129,7 +148,9 @@ def stable_steps(scene: DiffScene, params, box: Mapping[str, tuple[float, float]
     if get_value(params, "dt_f") is None and get_value(params, "dt_s") is None:
         auto = _AUTO_STEPS[scene.name](params)
         steps = [scene.time_steps(set_values(auto, c)) for c in corners]
-        dt_f, dt_s, m = min(steps, key=lambda s: max(s[0], s[1]))
+        # the smallest macro step; on a tie (a ratio scheme limited by the fluid: one dt_f for
+        # every corner) the smallest solid step, i.e. the largest ratio m
+        dt_f, dt_s, m = min(steps, key=lambda s: (max(s[0], s[1]), min(s[0], s[1])))
         params = scene.fix_steps(params, dt_f, dt_s, m)
     for c in corners:
         where = ", ".join(f"{k} = {v:.6g}" for k, v in c.items())

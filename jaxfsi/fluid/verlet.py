@@ -89,6 +89,7 @@ class NeighbourLists(eqx.Module):
     pairs: Neighbours  # (S, N)
     facets: FacetSlots  # (S_w, N)
     x_ref: Array  # (N, d) positions at the last build, m
+    facet_ref: Array  # (K, d) facet centres at the last build, m (they move when a solid carries them)
     overflow: Array  # bool (): set if any build since the chunk start overflowed
     incomplete: Array  # bool (): the lists in use overflowed (may miss neighbours)
     outside: Array  # int32 (): particles outside the grid box at the worst build
@@ -110,6 +111,7 @@ def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
         pairs=pp.neighbours,
         facets=slots,
         x_ref=x,
+        facet_ref=facet_x,
         overflow=bad,
         incomplete=bad,
         outside=pp.outside,
@@ -128,6 +130,7 @@ def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
         pairs=new.pairs,
         facets=new.facets,
         x_ref=new.x_ref,
+        facet_ref=new.facet_ref,
         overflow=old.overflow | new.overflow,
         incomplete=new.incomplete,
         outside=jnp.maximum(old.outside, new.outside),
@@ -140,18 +143,38 @@ def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
     )
 
 
-def needs_rebuild(cfg: SearchConfig, lists: NeighbourLists, x: Array, step_motion) -> Array:
-    """True if the lists may miss a pair during the coming step: ``2 max|x - x_ref| +
-    2 step_motion >= skin`` (``step_motion``: bound on any particle's motion in the step, m)."""
-    dx = x - lists.x_ref
-    moved = jnp.sqrt(jnp.max(sum(dx[:, a] ** 2 for a in range(x.shape[1]))))
-    return 2.0 * (moved + step_motion) >= cfg.skin
+def _max_norm(dx: Array) -> Array:
+    return jnp.sqrt(jnp.max(sum(dx[:, a] ** 2 for a in range(dx.shape[1])), initial=0.0))
 
 
-def refresh(cfg: SearchConfig, lists: NeighbourLists, x: Array, facet_x: Array, step_motion) -> NeighbourLists:
-    """The lists to use for the coming step: rebuilt if :func:`needs_rebuild`, else reused."""
+def needs_rebuild(
+    cfg: SearchConfig, lists: NeighbourLists, x: Array, step_motion, facet_x: Array | None = None, facet_motion=0.0
+) -> Array:
+    """True if the lists may miss a pair during the coming step.
+
+    A particle pair's distance changes by at most twice the largest particle displacement, a
+    particle-facet distance by the largest particle plus the largest facet displacement: the
+    lists are rebuilt when ``2 (max|x - x_ref| + step_motion) >= skin`` or, for facets that
+    move (``facet_x`` (K, d) given, e.g. a solid's wet surface), when ``max|x - x_ref| +
+    step_motion + max|facet_x - facet_ref| + facet_motion >= skin``. ``step_motion`` and
+    ``facet_motion`` (m) bound any particle's and any facet's motion in the coming step.
+    """
+    moved = _max_norm(x - lists.x_ref) + step_motion
+    rebuild = 2.0 * moved >= cfg.skin
+    if facet_x is not None:
+        rebuild = rebuild | (moved + _max_norm(facet_x - lists.facet_ref) + facet_motion >= cfg.skin)
+    return rebuild
+
+
+def refresh(
+    cfg: SearchConfig, lists: NeighbourLists, x: Array, facet_x: Array, step_motion, facet_motion=None
+) -> NeighbourLists:
+    """The lists to use for the coming step: rebuilt if :func:`needs_rebuild`, else reused.
+    ``facet_motion`` (m): bound on the facets' motion in the step when they move (``None``:
+    the facets are fixed, e.g. a rigid tank)."""
+    moving = facet_motion is not None
     return jax.lax.cond(
-        needs_rebuild(cfg, lists, x, step_motion),
+        needs_rebuild(cfg, lists, x, step_motion, facet_x if moving else None, facet_motion if moving else 0.0),
         lambda: _merge(lists, build(cfg, x, facet_x)),
         lambda: lists,
     )

@@ -37,15 +37,29 @@ def _attribute(name: str, item: str, n_comp: int, center: str) -> str:
     return f'<Attribute Name={quoteattr(name)} AttributeType="{kind}" Center="{center}">{item}</Attribute>'
 
 
+def _solid_mesh(f: h5py.File):
+    """``((X path, X), (cells path, cells))`` of the time-invariant solid mesh: ``/mesh/solid/``
+    (what :func:`jaxfsi.runner.run_scene` writes) or, failing that, ``/snapshots/solid/`` with
+    an ``X`` (n, 2) and ``cells`` (n_c, 4) stored once; ``None`` where the file has no 2-D mesh."""
+    for group in ("mesh/solid", "snapshots/solid"):
+        if group in f and {"X", "cells"} <= set(f[group]):
+            X, cells = f[group]["X"], f[group]["cells"]
+            if X.ndim == 2 and X.shape[1] == 2 and cells.ndim == 2 and cells.shape[1] == 4:
+                return (f"/{group}/X", X), (f"/{group}/cells", cells)
+    return None
+
+
 def write_xdmf(h5_path: str | Path, xdmf_path: str | Path | None = None) -> Path:
     """Write ``run.xdmf`` beside ``run.h5`` describing every snapshot subdomain:
 
     - ``fluid``: particles (``x`` (k, N, 2)) as a Polyvertex grid with every other
       ``(k, N)`` / ``(k, N, d)`` field as a node attribute;
-    - ``solid`` (if present): ``X`` (n, 2) reference nodes, ``u`` (k, n, 2) displacements,
-      ``cells`` (n_el, 4) the quadrilateral corners: a Quadrilateral grid on ``X + u``
-      (geometry ``X`` with the attribute ``u``: ParaView's "Warp By Vector" deforms it), and
-      cell fields ``(k, n_el)`` as cell attributes.
+    - ``solid`` (if the file has a 2-D mesh, see :func:`_solid_mesh`, and ``/snapshots/solid/u``):
+      the reference nodes ``X`` (n, 2) and the 4-node cells ``cells`` (n_c, 4) as a
+      Quadrilateral grid with the displacement ``u`` (k, n, 2) as a node vector (geometry
+      ``X``: ParaView's "Warp By Vector" on ``u`` draws the deformed mesh, with a scale factor
+      for a small deformation), every other ``(k, n, ...)`` field of ``/snapshots/solid/`` as a
+      node attribute and every ``(k, n_c)`` one (the stress measures) as a cell attribute.
 
     Returns the path written. Raises ``ValueError`` if the file has no snapshots.
     """
@@ -80,21 +94,23 @@ def write_xdmf(h5_path: str | Path, xdmf_path: str | Path | None = None) -> Path
                     )
                 items.append("</Grid>")
                 parts.append("".join(items))
-            if "solid" in subs and {"X", "cells", "u"} <= set(subs["solid"]):
+            mesh = _solid_mesh(f)
+            if mesh is not None and "solid" in subs and "u" in subs["solid"]:
                 g = subs["solid"]
-                X, cells, u = g["X"], g["cells"], g["u"]
+                ((x_path, X), (c_path, cells)), u = mesh, g["u"]
+                n_nodes, n_cells = X.shape[0], cells.shape[0]
                 items = [
                     f'<Grid Name="solid" GridType="Uniform"><Topology TopologyType="Quadrilateral" '
-                    f'NumberOfElements="{cells.shape[0]}"><DataItem Dimensions="{cells.shape[0]} 4" '
-                    f'NumberType="Int" Format="HDF">{name}:/snapshots/solid/cells</DataItem></Topology>',
-                    f'<Geometry GeometryType="XY"><DataItem Dimensions="{X.shape[0]} 2" NumberType="Float" '
-                    f'Precision="{X.dtype.itemsize}" Format="HDF">{name}:/snapshots/solid/X</DataItem></Geometry>',
+                    f'NumberOfElements="{n_cells}"><DataItem Dimensions="{n_cells} 4" NumberType="Int" '
+                    f'Precision="{cells.dtype.itemsize}" Format="HDF">{name}:{c_path}</DataItem></Topology>',
+                    f'<Geometry GeometryType="XY"><DataItem Dimensions="{n_nodes} 2" NumberType="Float" '
+                    f'Precision="{X.dtype.itemsize}" Format="HDF">{name}:{x_path}</DataItem></Geometry>',
                     _attribute("u", _slab(name, "/snapshots/solid/u", i, u.shape, u.dtype), 2, "Node"),
                 ]
                 for field, ds in g.items():
-                    if field in ("X", "cells", "u") or ds.ndim < 2:
+                    if field in ("X", "cells", "u") or ds.ndim < 2 or ds.shape[1] not in (n_nodes, n_cells):
                         continue
-                    center = "Cell" if ds.shape[1] == cells.shape[0] else "Node"
+                    center = "Cell" if ds.shape[1] == n_cells else "Node"
                     comp = 1 if ds.ndim == 2 else ds.shape[2]
                     items.append(
                         _attribute(field, _slab(name, f"/snapshots/solid/{field}", i, ds.shape, ds.dtype), comp, center)

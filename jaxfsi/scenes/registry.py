@@ -7,7 +7,7 @@ from collections.abc import Callable
 
 import jax
 
-from . import dam_break, hydrostatic_plate, shock_1d, still_tank
+from . import dam_break, dam_break_elastic_wall, hydrostatic_plate, shock_1d, still_tank
 from .params import Precision
 
 
@@ -30,6 +30,10 @@ class Scene:
     kind: str = "coupled"
     monitor: Callable | None = None  # fluid: params -> traced monitor(model, fluid) -> {name: scalar}
     check: Callable | None = None  # (params, model, final fluid | coupled state) -> {name: value}, in the summary
+    # coupled: (params, out_dir: Path, t: np.ndarray, series: dict, reference: dict | None) -> None, scene-specific
+    # figures, called by jaxfsi.runner.run_scene after the standard ones when plots=True
+    figures: Callable | None = None
+    dimension: int = 1  # of the fluid (1 or 2)
 
 
 def _steps_1d(p, scheme) -> int:
@@ -76,6 +80,21 @@ SCENES: dict[str, Scene] = {
         reference_series=hydrostatic_plate.reference_series,
         errors=hydrostatic_plate.errors,
         check=hydrostatic_plate.check,
+        dimension=2,
+    ),
+    dam_break_elastic_wall.NAME: Scene(
+        name=dam_break_elastic_wall.NAME,
+        summary="2-D dam break on an elastic obstacle (SVK, GC; seed §4.3)",
+        params=dam_break_elastic_wall.DamBreakElasticWallParams,
+        build=dam_break_elastic_wall.build,
+        steps=dam_break_elastic_wall.steps,
+        monitors=dam_break_elastic_wall.monitors,
+        snapshot=dam_break_elastic_wall.snapshot,
+        reference_series=dam_break_elastic_wall.reference_series,
+        errors=dam_break_elastic_wall.errors,
+        check=dam_break_elastic_wall.check,
+        figures=dam_break_elastic_wall.figures,
+        dimension=2,
     ),
     still_tank.NAME: Scene(
         name=still_tank.NAME,
@@ -86,6 +105,7 @@ SCENES: dict[str, Scene] = {
         kind="fluid",
         monitor=still_tank.monitor_fn,
         check=still_tank.check,
+        dimension=2,
     ),
     dam_break.NAME: Scene(
         name=dam_break.NAME,
@@ -97,6 +117,7 @@ SCENES: dict[str, Scene] = {
         errors=dam_break.errors,
         kind="fluid",
         monitor=dam_break.monitor_fn,
+        dimension=2,
     ),
 }
 

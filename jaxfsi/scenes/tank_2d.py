@@ -94,6 +94,32 @@ def time_step(f: Fluid2DParams, v_max: float) -> float:
     return f.cfl * f.h_factor * f.dx / (f.c0 + v_max)
 
 
+def fluid_model(f: Fluid2DParams, dtype) -> SPHALE:
+    """The 2-D SPH-ALE water of ``f``: Tait EOS, Wendland C2, gravity along -y, the chosen
+    reconstruction and near-wall correction."""
+    kernel = WendlandC2(2)
+    corr = {
+        CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
+        CorrectionKind.NONE: fc.NoCorrection(),
+        CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
+    }[f.correction]
+    return SPHALE(
+        eos=TaitEOS(rho0=jnp.asarray(f.rho0, dtype), c0=jnp.asarray(f.c0, dtype), gamma=jnp.asarray(f.gamma, dtype)),
+        kernel=kernel,
+        h=jnp.asarray(f.h_factor * f.dx, dtype),
+        beta=jnp.asarray(lattice_beta(kernel, f.h_factor), dtype),
+        gravity=jnp.asarray([0.0, -f.g], dtype),
+        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
+        correction=corr,
+    )
+
+
+def lattice_capacity(dx: float, radius: float) -> int:
+    """Neighbours of a particle of a square lattice of spacing ``dx`` within ``radius`` (m)."""
+    k = np.arange(-math.ceil(radius / dx), math.ceil(radius / dx) + 1)
+    return int(np.sum(np.hypot(*np.meshgrid(k, k)) * dx < radius)) - 1
+
+
 def build_flow(
     f: Fluid2DParams, tank: TankParams, block_lower, block_upper, precision: Precision, v_max: float
 ) -> tuple[flow.FlowModel, verlet.SearchConfig, object]:
@@ -106,21 +132,7 @@ def build_flow(
         raise ValueError(
             f"fluid.c0 must be >= 10 x the expected flow speed {v_max:.3g} m/s for weak compressibility (got {f.c0})"
         )
-    kernel = WendlandC2(2)
-    corr = {
-        CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
-        CorrectionKind.NONE: fc.NoCorrection(),
-        CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
-    }[f.correction]
-    model = SPHALE(
-        eos=TaitEOS(rho0=jnp.asarray(f.rho0, dtype), c0=jnp.asarray(f.c0, dtype), gamma=jnp.asarray(f.gamma, dtype)),
-        kernel=kernel,
-        h=jnp.asarray(h, dtype),
-        beta=jnp.asarray(lattice_beta(kernel, f.h_factor), dtype),
-        gravity=jnp.asarray([0.0, -f.g], dtype),
-        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
-        correction=corr,
-    )
+    model = fluid_model(f, dtype)
     facets = polyline_facets(rectangle_outline(tank.width, tank.height), f.dx, dtype=dtype)
     walls = FluidWalls(
         rigid=facets,
@@ -138,13 +150,11 @@ def build_flow(
     grid = make_grid([-margin, -margin], [tank.width + margin, tank.height + margin], radius)
     # capacities: what the initial lattice needs + a small margin; the pair passes loop over
     # every slot, so spare slots cost time (the host grows them on overflow)
-    k = np.arange(-math.ceil(radius / f.dx), math.ceil(radius / f.dx) + 1)
-    lattice = int(np.sum(np.hypot(*np.meshgrid(k, k)) * f.dx < radius)) - 1
     cfg = verlet.SearchConfig(
         grid=grid,
         support=2.0 * h,
         skin=skin,
-        capacity=lattice + 4,
+        capacity=lattice_capacity(f.dx, radius) + 4,
         cell_capacity=int(2.0 * (grid.cell_size / f.dx) ** 2) + 4,
         facet_capacity=int(4.0 * radius / f.dx) + 4,
         facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
@@ -188,6 +198,8 @@ __all__ = [
     "build_flow",
     "dtype_of",
     "fluid_group",
+    "fluid_model",
+    "lattice_capacity",
     "n_steps",
     "pressure_field",
     "tank_group",

@@ -1,0 +1,112 @@
+"""Scene dam-break-elastic-wall (physics.md §6.3) and the moving-interface wrapper that it
+needs (jaxfsi.coupling.moving): neighbour lists that follow the flow, interface facets that
+follow the deforming obstacle.
+
+The short runs here (float64, dx = 5 mm, 30 ms: the column's first collapse, before the surge
+reaches the obstacle) test the machinery; the comparison of the whole 0.4 s against the
+published curves is ``test_top_left_ux_against_the_published_curves`` (the scene as users run
+it) and benchmarks/dam_break_elastic_wall.py (all schemes, wall times).
+"""
+
+import dataclasses
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxfsi.runner import energy_series
+from jaxfsi.scenes import dam_break_elastic_wall as dbw
+from jaxfsi.scenes.params import Precision
+from jaxfsi.scenes.tank_2d import Fluid2DParams
+from jaxfsi.simulate import simulate
+
+COARSE = dbw.DamBreakElasticWallParams(
+    fluid=Fluid2DParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.03, snapshots=0
+)
+
+
+def _run(p, grow=None):
+    model, scheme, f0, s0 = dbw.build(p)
+    if grow:
+        scheme = dataclasses.replace(scheme, search=grow(scheme.search))
+    steps = dbw.steps(p, scheme)
+    out = simulate(model, scheme, f0, s0, steps, chunk=steps, progress=False)
+    return model, scheme, out
+
+
+@pytest.fixture(scope="module")
+def reused():
+    """The default Verlet skin (lists reused across steps)."""
+    return _run(COARSE)
+
+
+def test_interface_follows_a_rigid_rotation():
+    """Rotating the obstacle rigidly about its foot by 0.4 rad rotates the interface normals
+    and facet centres by the same angle and keeps the facet lengths (to round-off)."""
+    model, scheme, f0, _ = dbw.build(COARSE)
+    X = np.asarray(model.solid.mesh.X)
+    s = COARSE.obstacle
+    pivot = np.array([s.x0 + 0.5 * s.width, 0.0])
+    th = 0.4
+    R = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    u = jnp.asarray((X - pivot) @ R.T + pivot - X)
+    now = scheme.current(model, u, scheme.build_lists(model, f0, u))
+    K = model.interface.count
+    np.testing.assert_allclose(now.interface.normals, np.asarray(model.interface.normals) @ R.T, atol=1e-12)
+    np.testing.assert_allclose(now.interface.S, model.interface.S, rtol=1e-12)
+    c0 = np.asarray(scheme.facet_centres(model, f0, jnp.zeros_like(u))[:K])
+    np.testing.assert_allclose(scheme.facet_centres(model, f0, u)[:K], (c0 - pivot) @ R.T + pivot, atol=1e-12)
+    # the rigid facets stay where they were
+    np.testing.assert_array_equal(scheme.facet_centres(model, f0, u)[K:], model.walls.rigid.x)
+
+
+def test_list_reuse_and_regrowth_change_nothing(reused):
+    """Rebuilding every step (skin 0) from buffers too small at the start (chunks re-run with
+    grown capacities) gives the same particles and obstacle as the reused lists (float64)."""
+    every = dataclasses.replace(COARSE, fluid=dataclasses.replace(COARSE.fluid, skin=0.0))
+    _, _, a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
+    _, _, b = reused
+    assert a.builds == a.steps and b.builds < a.builds / 3
+    assert a.reallocations >= 1 and a.scheme.search.capacity > 8
+    np.testing.assert_allclose(np.asarray(b.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-11)
+    np.testing.assert_allclose(np.asarray(b.state.fluid.v), np.asarray(a.state.fluid.v), rtol=0, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(b.state.solid.u), np.asarray(a.state.solid.u), rtol=0, atol=1e-13)
+
+
+def test_collapse_dissipates_and_the_interface_never_injects(reused):
+    """The first 30 ms: the total energy (fluid kinetic + internal + potential, obstacle with
+    GC's accounting and its weight) never rises, GC's interface work balance is never an
+    injection, and no particle enters the obstacle."""
+    model, _, out = reused
+    e = energy_series(out.records)
+    scale = float(np.max(np.abs(e["fluid_potential"])))
+    assert np.max(np.diff(e["total"])) <= 1e-9 * scale
+    assert e["total"][-1] < e["total"][0]  # the Riemann fluxes dissipate
+    assert np.max(e["interface"]) <= 1e-12 * scale
+    assert dbw.check(COARSE, model, out.state)["particles_inside_obstacle"] == 0
+
+
+def test_bad_inputs_name_the_parameter():
+    base = dbw.DamBreakElasticWallParams()
+    cases = {
+        "obstacle.E": dataclasses.replace(base, obstacle=dataclasses.replace(base.obstacle, E=-1.0)),
+        "obstacle.width": dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=0.008)),
+        "fluid.c0": dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, c0=10.0)),
+        "dt_f/dt_s": dataclasses.replace(base, dt_f=1e-4, dt_s=3e-5),
+        "dt_s": dataclasses.replace(base, scheme=dbw.SchemeKind.GC, dt_s=2e-4, m=1),
+        "obstacle.x0": dataclasses.replace(base, obstacle=dataclasses.replace(base.obstacle, x0=0.1)),
+    }
+    for name, p in cases.items():
+        with pytest.raises(ValueError, match=name.replace(".", r"\.")):
+            dbw.validate(p)
+
+
+def test_seed_ratio_and_auto_steps():
+    """Automatic steps: dt_f = cfl h/(c0 + sqrt(g H)), m from both limits (2 at the defaults);
+    the seed's GC ratio m = 10 keeps dt_f and divides it."""
+    base = dbw.DamBreakElasticWallParams()
+    dt_f, dt_s, m = dbw.time_steps(base)
+    assert m == 2 and dt_f == pytest.approx(0.5 * 0.006 / (25.0 + np.sqrt(9.81 * 0.292)), rel=1e-12)
+    assert dt_s <= 0.9 * dbw.solid_limit(base)
+    f10, s10, m10 = dbw.time_steps(dataclasses.replace(base, m=10))
+    assert m10 == 10 and f10 == pytest.approx(dt_f) and s10 == pytest.approx(dt_f / 10)
