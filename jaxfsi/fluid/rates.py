@@ -57,33 +57,12 @@ def _columns(a: Array) -> list[Array]:
     return [a[:, k] for k in range(a.shape[1])]
 
 
-@jax.custom_jvp
-def _take(cols: tuple[Array, ...], j: Array) -> tuple[Array, ...]:
-    """``tuple(c[j] for c in cols)``: the per-field gathers of one neighbour slot.
-
-    The primal (the forward run) gathers each field from its own array, as before. The
-    tangent gathers the stacked fields (N, F) by rows instead, so that reverse mode
-    transposes it into one scatter-add per slot rather than one per field: XLA CPU runs each
-    small scatter as its own loop, and with ~13 fields per slot (1-D MUSCL flux) the
-    separate scatter-adds were most of a step's backward pass (docs/gradients.md §5)."""
-    return tuple(c[j] for c in cols)
-
-
-@_take.defjvp
-def _take_jvp(primals, tangents):
-    cols, j = primals
-    dcols, _ = tangents
-    rows = jnp.stack(dcols, axis=1)[j]
-    return _take(cols, j), tuple(rows[:, k] for k in range(len(cols)))
-
-
-def _slot_pair(model: SPHALE, xc: list[Array], nbr: Neighbours, s, xj: list[Array] | None = None):
+def _slot_pair(model: SPHALE, xc: list[Array], nbr: Neighbours, s):
     """Pair geometry of neighbour slot ``s``: ``j`` (N,), ``rel = x_j - x_i`` (d x (N,)),
     ``r``, ``1/r`` (0 at r = 0) (N,) and ``G = -W'(r)/(r beta)`` (N,) >= 0 (zero where the slot is empty), so that
     ``grad_i W_ij = G rel`` and ``e_ij . grad_i W_ij = G r``."""
     j = nbr.idx[s]
-    xj = [c[j] for c in xc] if xj is None else xj
-    rel = [b - a for a, b in zip(xc, xj)]
+    rel = [c[j] - c for c in xc]
     sq = sum(c * c for c in rel)
     inv_r = jnp.where(sq > 0.0, jax.lax.rsqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # no division
     r = sq * inv_r
@@ -114,15 +93,13 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
 
     def body(s, acc):
         deficit, grad_p, grad_v, b_sym = acc
-        got = _take((*xc, *vc, omega, p), nbr.idx[s])
-        xj, vj, omega_j, p_j = got[:d], got[d : 2 * d], got[2 * d], got[2 * d + 1]
-        _, rel, _, _, g = _slot_pair(model, xc, nbr, s, xj)
-        wg = omega_j * g
+        j, rel, _, _, g = _slot_pair(model, xc, nbr, s)
+        wg = omega[j] * g
         gw = [wg * c for c in rel]  # omega_j grad_i W_ij (points to j)
-        dp = p_j - p
+        dp = p[j] - p
         deficit = tuple(deficit[a] + gw[a] for a in range(d))
         grad_p = tuple(grad_p[a] + dp * gw[a] for a in range(d))
-        dv = [vj[a] - vc[a] for a in range(d)]
+        dv = [vc[a][j] - vc[a] for a in range(d)]
         grad_v = tuple(grad_v[a * d + b] + dv[a] * gw[b] for a in range(d) for b in range(d))
         if tensor:
             b_sym = tuple(b_sym[k] + gw[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
@@ -170,11 +147,11 @@ def _tensor(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array) -> A
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
     def body(s, acc):
-        *xj, omega_j = _take((*xc, state.omega), sub.idx[s])
-        rel = [xj[a] - xr[a] for a in range(d)]
+        j = sub.idx[s]
+        rel = [xc[a][j] - xr[a] for a in range(d)]
         sq = sum(c * c for c in rel)
         r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # NaN-safe at r = 0
-        g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * omega_j
+        g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * state.omega[j]
         return tuple(acc[k] + g * rel[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
 
     zero = jnp.zeros(rows.shape[0], state.x.dtype)
@@ -233,24 +210,17 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
 
     def body(s, acc):
         dmass, dmv = acc
-        cols = (*xc, *vc, p, z, omega)
+        j, rel, r, inv_r, g = _slot_pair(model, xc, nbr, s)
+        v_j = [c[j] for c in vc]
+        p_j, z_j = p[j], z[j]
         if rec.needs_gradients:
-            cols = cols + tuple(gp) + tuple(gv[a][b] for a in range(d) for b in range(d))
-        if model.mass_flux:
-            cols = cols + (rho, q)
-        got = _take(cols, nbr.idx[s])
-        xj, v_j, (p_j, z_j, omega_j), rest = got[:d], list(got[d : 2 * d]), got[2 * d : 2 * d + 3], got[2 * d + 3 :]
-        _, rel, r, inv_r, g = _slot_pair(model, xc, nbr, s, xj)
-        if rec.needs_gradients:
-            gp_j, rest = rest[:d], rest[d:]
-            gv_j, rest = [rest[a * d : (a + 1) * d] for a in range(d)], rest[d * d :]
             slope_i = sum(gp[a] * rel[a] for a in range(d))
-            slope_j = sum(gp_j[a] * rel[a] for a in range(d))
+            slope_j = sum(gp[a][j] * rel[a] for a in range(d))
             p_l, p_r = rec.faces(p, slope_i, p_j, slope_j)
             v_l, v_r = [], []
             for a in range(d):
                 si = sum(gv[a][b] * rel[b] for b in range(d))
-                sj = sum(gv_j[a][b] * rel[b] for b in range(d))
+                sj = sum(gv[a][b][j] * rel[b] for b in range(d))
                 vl, vr = rec.faces(vc[a], si, v_j[a], sj)
                 v_l.append(vl)
                 v_r.append(vr)
@@ -260,14 +230,14 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
         u_l = sum(v_l[a] * e[a] for a in range(d))
         u_r = sum(v_r[a] * e[a] for a in range(d))
         u_e, p_e = acoustic(z, u_l, p_l, z_j, u_r, p_r)
-        w2 = 2.0 * omega * omega_j * g  # 2 omega_i omega_j G_ij
+        w2 = 2.0 * omega * omega[j] * g  # 2 omega_i omega_j G_ij
         mom = [(p_e - p) * c for c in rel]  # (p_E - p_i) e_ij (e_ij . grad W) / G; p_i d_i apart
         if model.mass_flux:
-            rho_j, q_j = rest
+            rho_j = rho[j]
             u_bar = 0.5 * sum((vc[a] + v_j[a]) * e[a] for a in range(d))
             v_mean = [0.5 * (v_l[a] + v_r[a]) for a in range(d)]
             u_mean = sum(v_mean[a] * e[a] for a in range(d))
-            rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) * (q * q_j)  # q = 1/c
+            rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) * (q * q[j])  # q = 1/c
             flux = rho_e * (u_e - u_bar) * r  # rho_E (u_E - u_bar) (e . grad W)/G
             mom = [mom[a] + flux * ((u_e - u_mean) * e[a] + v_mean[a]) for a in range(d)]
             dmass = dmass - w2 * flux
