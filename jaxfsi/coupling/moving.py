@@ -48,10 +48,6 @@ from .system import CoupledModel, CoupledState, StepRecord, stage_cache
 MOTION_SPEED_FACTOR = 1.5
 
 
-def _max_norm(v: Array) -> Array:
-    return jnp.sqrt(jnp.max(sum(v[:, a] ** 2 for a in range(v.shape[1]))))
-
-
 class MovingInterface(AbstractScheme):
     """``inner`` scheme with lists and interface geometry refreshed every macro step.
 
@@ -117,8 +113,8 @@ class MovingInterface(AbstractScheme):
         """The lists for the coming macro step (rebuilt in the compiled step if needed)."""
         dt = self.dt_macro
         g = jnp.sqrt(jnp.sum(model.fluid.gravity**2))
-        motion = dt * (MOTION_SPEED_FACTOR * _max_norm(st.fluid.v) + g * dt)
-        facet_motion = dt * (MOTION_SPEED_FACTOR * _max_norm(st.solid.v) + _max_norm(st.solid.a) * dt)
+        motion = dt * (MOTION_SPEED_FACTOR * verlet.max_norm(st.fluid.v) + g * dt)
+        facet_motion = dt * (MOTION_SPEED_FACTOR * verlet.max_norm(st.solid.v) + verlet.max_norm(st.solid.a) * dt)
         facet_x = self.facet_centres(model, st.fluid, st.solid.u)
         return verlet.refresh(self.search, st.lists, st.fluid.x, facet_x, motion, facet_motion)
 

@@ -143,7 +143,8 @@ def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
     )
 
 
-def _max_norm(dx: Array) -> Array:
+def max_norm(dx: Array) -> Array:
+    """``max_i |dx_i|`` (m) of a (N, d) array (0 for N = 0), unrolled over the d components."""
     return jnp.sqrt(jnp.max(sum(dx[:, a] ** 2 for a in range(dx.shape[1])), initial=0.0))
 
 
@@ -159,10 +160,10 @@ def needs_rebuild(
     step_motion + max|facet_x - facet_ref| + facet_motion >= skin``. ``step_motion`` and
     ``facet_motion`` (m) bound any particle's and any facet's motion in the coming step.
     """
-    moved = _max_norm(x - lists.x_ref) + step_motion
+    moved = max_norm(x - lists.x_ref) + step_motion
     rebuild = 2.0 * moved >= cfg.skin
     if facet_x is not None:
-        rebuild = rebuild | (moved + _max_norm(facet_x - lists.facet_ref) + facet_motion >= cfg.skin)
+        rebuild = rebuild | (moved + max_norm(facet_x - lists.facet_ref) + facet_motion >= cfg.skin)
     return rebuild
 
 

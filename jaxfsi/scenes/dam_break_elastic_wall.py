@@ -49,12 +49,13 @@ from ..fluid.cells import make_grid
 from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets
 from ..reference import elastic_wall
 from . import hydrostatic_plate
-from .params import Precision, group, param, require_positive
+from .params import Precision, check_run_options, group, param, require_positive
 from .steps import solid_finer_steps
 from .tank_2d import (
     FLUID_CFL_LIMIT,
     Fluid2DParams,
     TankParams,
+    dtype_of,
     fluid_model,
     lattice_capacity,
     n_steps,
@@ -149,18 +150,8 @@ def validate(p: DamBreakElasticWallParams) -> None:
         )
     if not p.envelope_widening >= 0.0:
         raise ValueError(f"envelope_widening must be >= 0 (got {p.envelope_widening})")
-    if p.snapshots < 0:
-        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
-    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-        raise ValueError(
-            "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
-            "jax.config.update('jax_enable_x64', True) first)"
-        )
+    check_run_options(p)
     time_steps(p)
-
-
-def dtype_of(p: DamBreakElasticWallParams):
-    return jnp.float64 if p.precision is Precision.FLOAT64 else jnp.float32
 
 
 def v_max(p: DamBreakElasticWallParams) -> float:
@@ -278,7 +269,7 @@ def scheme_of(p: DamBreakElasticWallParams):
 def build(p: DamBreakElasticWallParams):
     """Validate and build ``(model, scheme, fluid_state, solid_state)``."""
     validate(p)
-    dt = dtype_of(p)
+    dt = dtype_of(p.precision)
     f = p.fluid
     sph = fluid_model(f, dt)
     walls = tank_walls(p, dt)
@@ -293,6 +284,7 @@ def build(p: DamBreakElasticWallParams):
     scheme = MovingInterface(inner=scheme_of(p), search=cfg, wet=wet)
     zeros = jnp.zeros_like(solid.mesh.X)
     solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
+    # placeholder lists (build_lists reads only the walls and the interface), replaced below
     model = CoupledModel(
         fluid=sph,
         neighbours=fl.Neighbours(idx=jnp.zeros((1, x.shape[0]), jnp.int32), mask=jnp.zeros((1, x.shape[0]), bool)),
@@ -304,16 +296,7 @@ def build(p: DamBreakElasticWallParams):
         probes=jnp.asarray([int(mesh.nodes("top_left")[0])], jnp.int32),
     )
     lists = jax.jit(lambda sch, *a: sch.build_lists(*a))(scheme, model, fluid0, zeros)
-    model = CoupledModel(
-        fluid=sph,
-        neighbours=lists.pairs,
-        walls=walls,
-        solid=solid,
-        interface=interface,
-        section=model.section,
-        facet_slots=lists.facets,
-        probes=model.probes,
-    )
+    model = dataclasses.replace(model, neighbours=lists.pairs, facet_slots=lists.facets)
     return model, scheme, fluid0, solid0
 
 

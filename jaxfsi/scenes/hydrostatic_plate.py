@@ -62,7 +62,7 @@ from ..fluid.reconstruction import MUSCL, FirstOrder
 from ..fluid.state import FluidState, WallFacets, concat_facets
 from ..fluid.walls import FacetSlots
 from ..io.mesh import solid_snapshot
-from .params import Precision, group, param, require_positive
+from .params import Precision, check_run_options, group, param, require_positive
 from .steps import solid_finer_steps
 from .tank_2d import CorrectionKind, Reconstruction2D
 
@@ -169,13 +169,7 @@ def validate(p: HydrostaticPlateParams) -> None:
         raise ValueError(f"tank_height must be >= fluid.depth + fluid.dx = {f.depth + f.dx} m (got {p.tank_height})")
     if not 0.0 <= p.mean_from < 1.0:
         raise ValueError(f"mean_from must be in [0, 1) (got {p.mean_from})")
-    if p.snapshots < 0:
-        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
-    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-        raise ValueError(
-            "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
-            "jax.config.update('jax_enable_x64', True) first)"
-        )
+    check_run_options(p)
     time_steps(p)
 
 

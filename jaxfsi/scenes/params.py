@@ -29,6 +29,20 @@ class Precision(enum.Enum):
     FLOAT32 = "float32"
 
 
+def check_run_options(p) -> None:
+    """The run-level checks of a 2-D scene: ``snapshots >= 0`` and float64 only with
+    ``jax_enable_x64`` (``ValueError`` naming the parameter)."""
+    import jax
+
+    if p.snapshots < 0:
+        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
+    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
+        raise ValueError(
+            "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
+            "jax.config.update('jax_enable_x64', True) first)"
+        )
+
+
 def _hints(cls) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 

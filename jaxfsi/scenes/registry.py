@@ -5,10 +5,8 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 
-import jax
-
 from . import dam_break, dam_break_elastic_wall, hydrostatic_plate, shock_1d, still_tank
-from .params import Precision
+from .params import check_run_options
 
 
 @dataclasses.dataclass(frozen=True)
@@ -45,13 +43,7 @@ def _checked_fluid_build(build: Callable) -> Callable:
     """``build`` after the run-level checks of a 2-D fluid scene (snapshots, float64 needs x64)."""
 
     def checked(p):
-        if p.snapshots < 0:
-            raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
-        if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-            raise ValueError(
-                "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
-                "jax.config.update('jax_enable_x64', True) first)"
-            )
+        check_run_options(p)
         return build(p)
 
     return checked
