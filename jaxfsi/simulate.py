@@ -12,6 +12,7 @@ import time
 from collections.abc import Callable
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .coupling.schemes.base import AbstractScheme
@@ -84,11 +85,26 @@ def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: floa
     raise SimulationError(f"{kind} at step {step} in the {where} (last good time t = {t:.6g} s)", step, where, t)
 
 
-def _compiled_chunk(model, scheme, aux, state, length: int):
-    def run(model, scheme, aux, state):
-        return jax.lax.scan(lambda c, _: scheme.step(model, aux, c), state, None, length=length)
+def masked_scan(step, state, length: int, n):
+    """``lax.scan`` of ``length`` applications of ``step: state -> (state, record)`` of which
+    only the first ``n`` (traced) are taken; the others keep the state and give zero records.
+    One compiled chunk length then serves a run whose last chunk is shorter."""
+    empty = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(step, state)[1])
 
-    return jax.jit(run).lower(model, scheme, aux, state).compile()
+    def body(c, i):
+        return jax.lax.cond(i < n, step, lambda c: (c, empty), c)
+
+    return jax.lax.scan(body, state, jnp.arange(length, dtype=jnp.int32))
+
+
+def _compiled_chunk(model, scheme, aux, state, length: int):
+    """The compiled chunk ``(model, scheme, aux, state, n) -> (state, records)`` of ``length``
+    rows, the first ``n`` of them steps (:func:`masked_scan`)."""
+
+    def run(model, scheme, aux, state, n):
+        return masked_scan(lambda c: scheme.step(model, aux, c), state, length, n)
+
+    return jax.jit(run).lower(model, scheme, aux, state, jnp.int32(length)).compile()
 
 
 def simulate(
@@ -126,8 +142,6 @@ def simulate(
         return compiled[length]
 
     fn(chunk)
-    if steps % chunk:
-        fn(steps % chunk)
     compile_time = time.perf_counter() - t0
     e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
     # gravity's potential energy can turn into kinetic energy (a collapsing column): it is
@@ -145,14 +159,15 @@ def simulate(
             length = min(chunk, steps - done)
             if state.lists is not None:
                 state = dataclasses.replace(state, lists=verlet.clear_flags(state.lists))
-            state_new, rec = fn(length)(model, scheme, aux, state)
+            state_new, rec = fn(chunk)(model, scheme, aux, state, jnp.int32(length))
+            rec = jax.tree.map(lambda a, k=length: a[:k], rec)
             if state_new.lists is not None:
                 lists = jax.device_get(state_new.lists)
                 if bool(lists.overflow):
                     tr = time.perf_counter()
                     scheme, state = _regrow(model, scheme, state, lists, done, length)
                     compiled.clear()
-                    fn(length)
+                    fn(chunk)
                     reallocs += 1
                     rerun_time += time.perf_counter() - tr
                     continue

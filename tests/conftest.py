@@ -2,10 +2,16 @@
 
 import dataclasses
 import os
+import tempfile
 
 # one BLAS thread: the small dense solves of the tests are 10-90x slower with OpenBLAS's
 # default thread pool on a shared 2-core machine (must be set before numpy loads BLAS)
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+# one XLA compilation cache for the session, shared with the subprocesses (CLI, notebooks):
+# the tests compile the same step programs many times over (fresh closures, same shapes)
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", tempfile.mkdtemp(prefix="jaxfsi-tests-xla-"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
 
 import jax
 import pytest

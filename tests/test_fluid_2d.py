@@ -1,6 +1,5 @@
 """2-D SPH-ALE: kernel identities on a lattice, the truncated-kernel wall identity (with
-corners), exact momentum exchange with the walls, list reuse and reallocation that change
-nothing, the still tank and the dam break against Martin & Moyce."""
+corners) and exact momentum exchange with the walls (the long runs: test_fluid_2d_runs.py)."""
 
 import dataclasses
 
@@ -10,14 +9,11 @@ import numpy as np
 import pytest
 
 from jaxfsi import fluid as fl
-from jaxfsi.fluid import boundary, flow, verlet
+from jaxfsi.fluid import boundary, verlet
 from jaxfsi.fluid import correction as fc
 from jaxfsi.fluid import rates as fr
 from jaxfsi.fluid.cells import make_grid
 from jaxfsi.fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, rectangle_outline
-from jaxfsi.scenes import dam_break, still_tank
-from jaxfsi.scenes.params import Precision
-from jaxfsi.scenes.tank_2d import CorrectionKind
 
 
 def lattice_sums(h_over_dx):
@@ -121,72 +117,3 @@ def test_momentum_exchange_with_walls_is_exact_2d():
         scale = float(jnp.sum(new.mass) * 0.5)
         assert float(jnp.max(jnp.abs(dp + impulse))) < 1e-11 * scale
         s = new
-
-
-def _run(params, cfg_change=None, steps=60):
-    model, cfg, f0 = still_tank.build(params)
-    if cfg_change:
-        cfg = cfg_change(cfg)
-    return flow.simulate(model, cfg, f0, steps, chunk=30, progress=False)
-
-
-def test_list_reuse_and_reallocation_change_nothing():
-    """A Verlet skin (lists reused) and a run that starts with too few slots (chunks re-run
-    after reallocation) give the same particles as rebuilding every step (float64)."""
-    base = still_tank.StillTankParams(precision=Precision.FLOAT64, t_end=1.0)
-    moving = dataclasses.replace(base, depth=0.2, fluid=dataclasses.replace(base.fluid, dx=0.02, g=9.81))
-    every = dataclasses.replace(moving, fluid=dataclasses.replace(moving.fluid, skin=0.0))
-    a = _run(every)
-    b = _run(moving)
-    c = _run(moving, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
-    assert a.builds == 61 and b.builds < a.builds
-    assert c.reallocations >= 1 and c.cfg.capacity > 8
-    for other in (b, c):
-        np.testing.assert_allclose(np.asarray(other.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(np.asarray(other.state.fluid.v), np.asarray(a.state.fluid.v), rtol=0, atol=1e-10)
-
-
-def test_still_tank_stays_hydrostatic_for_one_second():
-    """The scene as users run it (float32, dx = 1 cm, 1 s): pressure within 2 % of
-    rho g (H - y) below the surface layer (99th percentile, and everywhere away from the
-    walls), max |v| < 1 % of sqrt(g H), no particle outside the tank.
-    Measured: p99 1.1 %, away from walls 0.4 %, max 2.4 % (bottom corners), |v| 0.56 %."""
-    p = still_tank.StillTankParams()
-    model, cfg, f0 = still_tank.build(p)
-    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
-    assert out.state.fluid.x.dtype == jnp.float32
-    res = still_tank.check(p, model, out.state.fluid)
-    assert res["pressure_error_p99"] < 0.02
-    assert res["pressure_error_max_away_from_walls"] < 0.02
-    assert res["pressure_error_max"] < 0.03
-    assert res["max_speed_over_sqrt_gH"] < 0.01
-    assert res["particles_outside"] == 0
-    assert np.max(out.records["max_speed"]) < 0.01 * np.sqrt(9.81 * p.depth)
-
-
-def test_still_tank_slides_along_walls_without_the_correction():
-    """Why the wall-tangent correction is the 2-D default: without it the halved
-    hydrostatic gradient along a side wall lets the water there sink (> 3 % of sqrt(gH)
-    within 0.3 s at dx = 1 cm)."""
-    p = still_tank.StillTankParams(t_end=0.3)
-    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, correction=CorrectionKind.NONE))
-    model, cfg, f0 = still_tank.build(p)
-    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
-    assert np.max(out.records["max_speed"]) > 0.03 * np.sqrt(9.81 * p.depth)
-
-
-def test_dam_break_front_against_martin_moyce():
-    """Surge front within 10 % of Martin & Moyce (1952) for T <= 3 (dx = 1 cm, float32).
-    Measured: 3.7 % at dx = 1 cm, 9.4 % at 5 mm (the front runs faster as dx falls)."""
-    p = dam_break.DamBreakParams(t_end=0.26)
-    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.01))
-    model, cfg, f0 = dam_break.build(p)
-    out = flow.simulate(
-        model, cfg, f0, dam_break.steps(p, model), chunk=500, monitor=dam_break.monitor_fn(p), progress=False
-    )
-    r = out.records
-    err = dam_break.errors(p, r, None, r["t"])
-    assert err["front_points_compared"] == 4
-    assert err["front_error_max_T_le_3"] < 0.10
-    e = r["kinetic"] + r["internal"] + r["potential"]
-    assert np.max(e - e[0]) <= 1e-4 * abs(e[0])  # never above the initial energy (Riemann dissipation)

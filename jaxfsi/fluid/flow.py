@@ -117,14 +117,23 @@ def _flatten(rec: FlowRecord) -> dict[str, np.ndarray]:
 
 
 def _compile(model, cfg, state, length: int, monitor):
-    def run(model, cfg, state):
-        def body(c, _):
+    """The compiled chunk ``(model, cfg, state, n) -> (state, records)`` of ``length`` rows,
+    the first ``n`` of them steps (one compiled length serves a shorter last chunk)."""
+
+    def run(model, cfg, state, n):
+        shapes = jax.eval_shape(lambda s: _record(model, s, monitor), state)
+        empty = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+
+        def one(c):
             c = step(model, cfg, c)
             return c, _record(model, c, monitor)
 
-        return jax.lax.scan(body, state, None, length=length)
+        def body(c, i):
+            return jax.lax.cond(i < n, one, lambda c: (c, empty), c)
 
-    return jax.jit(run).lower(model, cfg, state).compile()
+        return jax.lax.scan(body, state, jnp.arange(length, dtype=jnp.int32))
+
+    return jax.jit(run).lower(model, cfg, state, jnp.int32(length)).compile()
 
 
 def simulate(
@@ -178,9 +187,10 @@ def simulate(
         while done < steps:
             length = min(chunk, steps - done)
             start = eqx.tree_at(lambda s: s.lists, state, verlet.clear_flags(state.lists))
-            f = fn(length)
+            f = fn(chunk)
             t_r = time.perf_counter()
-            new, rec = f(model, cfg, start)
+            new, rec = f(model, cfg, start, jnp.int32(length))
+            rec = jax.tree.map(lambda a, k=length: a[:k], rec)
             lists = jax.device_get(new.lists)
             if bool(lists.overflow):
                 if int(lists.outside) > 0:
