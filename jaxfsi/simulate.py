@@ -20,6 +20,7 @@ from .coupling.system import CoupledModel, CoupledState, StepRecord
 from .errors import SimulationError
 from .fluid import verlet
 from .io.progress import Progress
+from .scan import masked_scan
 
 #: record fields that only the fluid side produces / only the solid side produces
 FLUID_FIELDS = ("fluid_kinetic", "fluid_internal", "fluid_momentum", "work_fluid", "wall_impulse", "p_interface")
@@ -83,18 +84,6 @@ def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: floa
     step = first_step + row
     t = float(recs["t"][row - 1]) if row > 0 else float("nan")
     raise SimulationError(f"{kind} at step {step} in the {where} (last good time t = {t:.6g} s)", step, where, t)
-
-
-def masked_scan(step, state, length: int, n):
-    """``lax.scan`` of ``length`` applications of ``step: state -> (state, record)`` of which
-    only the first ``n`` (traced) are taken; the others keep the state and give zero records.
-    One compiled chunk length then serves a run whose last chunk is shorter."""
-    empty = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), jax.eval_shape(step, state)[1])
-
-    def body(c, i):
-        return jax.lax.cond(i < n, step, lambda c: (c, empty), c)
-
-    return jax.lax.scan(body, state, jnp.arange(length, dtype=jnp.int32))
 
 
 def _compiled_chunk(model, scheme, aux, state, length: int):

@@ -21,6 +21,7 @@ from jax import Array
 
 from ..errors import SimulationError
 from ..io.progress import Progress
+from ..scan import masked_scan
 from . import rates as fr
 from . import verlet
 from .boundary import FluidWalls, rk2_step
@@ -118,20 +119,14 @@ def _flatten(rec: FlowRecord) -> dict[str, np.ndarray]:
 
 def _compile(model, cfg, state, length: int, monitor):
     """The compiled chunk ``(model, cfg, state, n) -> (state, records)`` of ``length`` rows,
-    the first ``n`` of them steps (one compiled length serves a shorter last chunk)."""
+    the first ``n`` of them steps (:func:`jaxfsi.scan.masked_scan`)."""
 
     def run(model, cfg, state, n):
-        shapes = jax.eval_shape(lambda s: _record(model, s, monitor), state)
-        empty = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
-
         def one(c):
             c = step(model, cfg, c)
             return c, _record(model, c, monitor)
 
-        def body(c, i):
-            return jax.lax.cond(i < n, one, lambda c: (c, empty), c)
-
-        return jax.lax.scan(body, state, jnp.arange(length, dtype=jnp.int32))
+        return masked_scan(one, state, length, n)
 
     return jax.jit(run).lower(model, cfg, state, jnp.int32(length)).compile()
 
