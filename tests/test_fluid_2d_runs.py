@@ -22,19 +22,20 @@ def _run(params, cfg_change=None, steps=60):
 
 
 def test_list_reuse_and_reallocation_change_nothing():
-    """A Verlet skin (lists reused) and a run that starts with too few slots (chunks re-run
-    after reallocation) give the same particles as rebuilding every step (float64)."""
+    """A Verlet skin (lists reused) gives the same particles as rebuilding every step from
+    buffers too small at the start (chunks re-run after reallocation), float64. (One
+    reference run covers both the every-step rebuild and the reallocation: three compiles
+    instead of four.)"""
     base = still_tank.StillTankParams(precision=Precision.FLOAT64, t_end=1.0)
     moving = dataclasses.replace(base, depth=0.2, fluid=dataclasses.replace(base.fluid, dx=0.02, g=9.81))
     every = dataclasses.replace(moving, fluid=dataclasses.replace(moving.fluid, skin=0.0))
-    a = _run(every)
+    a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
     b = _run(moving)
-    c = _run(moving, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
     assert a.builds == 61 and b.builds < a.builds
-    assert c.reallocations >= 1 and c.cfg.capacity > 8
-    for other in (b, c):
-        np.testing.assert_allclose(np.asarray(other.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-12)
-        np.testing.assert_allclose(np.asarray(other.state.fluid.v), np.asarray(a.state.fluid.v), rtol=0, atol=1e-10)
+    assert a.reallocations >= 1 and a.cfg.capacity > 8
+    assert b.reallocations == 0
+    np.testing.assert_allclose(np.asarray(b.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(b.state.fluid.v), np.asarray(a.state.fluid.v), rtol=0, atol=1e-10)
 
 
 def test_still_tank_stays_hydrostatic_for_one_second():

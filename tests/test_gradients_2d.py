@@ -67,6 +67,8 @@ def test_gradient_E_matches_finite_differences():
 
 
 #: the identification: MGC m = 50, 8 ms (about 1.3 periods at the true E), 81 samples
+#: (notebook 04 at CI size fits the same scene, mesh and samples: the session's compilation
+#: cache serves both, so change them together)
 M_FIT, T_FIT, N_SAMPLES = 50, 8e-3, 81
 #: bounds of the fit (Pa): the time step is stable for every E in them
 E_BOUNDS = (2e10, 2e11)

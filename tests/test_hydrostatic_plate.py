@@ -17,8 +17,10 @@ from jaxfsi.simulate import simulate
 
 #: coarse fluid for the tests
 COARSE = hp.FluidParams(dx=0.1)
-#: the window of the scheme comparison (same-step at dt_s = 1.4e-6 s is the expensive run)
-T_COMPARE = 0.004
+#: the window of the scheme comparison (same-step at dt_s = 1.4e-6 s is the expensive run:
+#: 1422 steps). Measured at 2 ms / 4 ms: time means 0.12 % / 0.07 % apart, series 2.3e-5 /
+#: 3.7e-5 apart, the same energy figures (they are set in the first steps)
+T_COMPARE = 0.002
 
 
 @pytest.fixture(scope="module")
