@@ -25,12 +25,12 @@ COARSE = dbw.DamBreakElasticWallParams(
 )
 
 
-def _run(p, grow=None):
+def _run(p, grow=None, chunks=1):
     model, scheme, f0, s0 = dbw.build(p)
     if grow:
         scheme = dataclasses.replace(scheme, search=grow(scheme.search))
     steps = dbw.steps(p, scheme)
-    out = simulate(model, scheme, f0, s0, steps, chunk=steps, progress=False)
+    out = simulate(model, scheme, f0, s0, steps, chunk=-(-steps // chunks), progress=False)
     return model, scheme, out
 
 
@@ -64,7 +64,8 @@ def test_list_reuse_and_regrowth_change_nothing(reused):
     """Rebuilding every step (skin 0) from buffers too small at the start (chunks re-run with
     grown capacities) gives the same particles and obstacle as the reused lists (float64)."""
     every = dataclasses.replace(COARSE, fluid=dataclasses.replace(COARSE.fluid, skin=0.0))
-    _, _, a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
+    # four chunks: the overflow shows after the first, not after the whole run
+    _, _, a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2), chunks=4)
     _, _, b = reused
     assert a.builds == a.steps and b.builds < a.builds / 3
     assert a.reallocations >= 1 and a.scheme.search.capacity > 8
