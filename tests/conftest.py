@@ -19,6 +19,40 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 
+#: the test files, longest first (their summed ``--durations`` on 2 cores: test_multistep
+#: 373 s ... test_cells 37 s). ``-n 2 --dist loadfile`` hands whole files to the two workers
+#: in collection order, so longest first leaves neither worker with a long file at the end
+#: (longest-processing-time scheduling: ~65 s less wall time than xdist's default order by
+#: number of tests). Files not listed follow, in their own order.
+LONGEST_FIRST = (
+    "test_multistep.py",
+    "test_gradients_1d.py",
+    "test_fluid_2d_runs.py",
+    "test_dam_break_elastic_wall.py",
+    "test_notebooks.py",
+    "test_hydrostatic_plate.py",
+    "test_shock_1d.py",
+    "test_coupled_2d_io.py",
+    "test_solid_2d.py",
+    "test_scenes_2d_io.py",
+    "test_io_run.py",
+    "test_gradients_2d.py",
+    "test_identify.py",
+    "test_cells.py",
+)
+
+
+def pytest_configure(config):
+    # keep the collection order below (xdist's loadfile otherwise sorts files by test count)
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: in-file order kept
+
+
 @pytest.fixture
 def small_params():
     """A cheap shock-1d configuration: 200 particles, 20 elements, to 2 ms."""

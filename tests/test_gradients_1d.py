@@ -63,9 +63,11 @@ def test_gradient_matches_finite_differences(kind, m):
     < 1e-6 for E, c0 and p0 (first-order fluxes: the run is smooth in its parameters);
     forward mode (jvp) equals the reverse-mode directional derivative to 1e-10.
 
-    Same-step runs the default checkpointed loop (chunks of 7 over 60 steps, a shorter last
-    chunk); the other schemes a plain scan (the same gradient, half the compile time)."""
-    ck = Chunked(chunk=7) if kind is sc.SchemeKind.SAME_STEP else NoCheckpoint()
+    Same-step runs the checkpointed loop (10 chunks of 6 steps, a checkpoint on each step;
+    the shorter last chunk is tested on the pendulums below: its own chunk program would
+    double this test's compile time); the other schemes a plain scan (the same gradient,
+    half the compile time)."""
+    ck = Chunked(chunk=6) if kind is sc.SchemeKind.SAME_STEP else NoCheckpoint()
     run = ParametricRun("shock-1d", small(scheme=kind, m=m), NAMES, checkpoint=ck)
     v = run.initial_values()
     J = objective(run)
@@ -115,8 +117,9 @@ def test_rollout_is_the_simulation():
 
 def test_chunked_scan_gradient_and_memory():
     """Checkpointed chunks on a nonlinear map (100 pendulums, 10^4 steps): the gradient is
-    the plain scan's to 1e-12 relative, and reverse mode's XLA temporary buffers are below
-    1/20 of the plain scan's (O(sqrt(n)) against O(n))."""
+    the plain scan's to 1e-12 relative, with the default chunks (100 of 100 steps) and with
+    chunks of 7 (1428 and a last one of 4), and reverse mode's XLA temporary buffers are
+    below 1/20 of the plain scan's (O(sqrt(n)) against O(n))."""
     n, dt = 10_000, 1e-3
 
     def J(theta, checkpoint):
@@ -131,12 +134,13 @@ def test_chunked_scan_gradient_and_memory():
         return jnp.mean(ys)
 
     grads, temp = [], []
-    for ck in (NoCheckpoint(), Chunked()):
+    for ck in (NoCheckpoint(), Chunked(), Chunked(chunk=7)):
         g = jax.jit(jax.grad(J), static_argnums=1).lower(2.0, ck).compile()
         grads.append(float(g(2.0)))
         temp.append(g.memory_analysis().temp_size_in_bytes)
-    assert Chunked().chunk_for(n) == 100
-    assert abs(grads[1] - grads[0]) <= 1e-12 * abs(grads[0])
+    assert Chunked().chunk_for(n) == 100 and n % 7 == 4
+    for k in (1, 2):
+        assert abs(grads[k] - grads[0]) <= 1e-12 * abs(grads[0]), (k, grads)
     assert temp[1] < temp[0] / 20, temp
 
 
