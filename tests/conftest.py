@@ -22,8 +22,9 @@ jax.config.update("jax_enable_x64", True)
 #: the test files, longest first (their summed ``--durations`` on 2 cores: test_multistep
 #: 373 s ... test_cells 37 s). ``-n 2 --dist loadfile`` hands whole files to the two workers
 #: in collection order, so longest first leaves neither worker with a long file at the end
-#: (longest-processing-time scheduling: ~65 s less wall time than xdist's default order by
-#: number of tests). Files not listed follow, in their own order.
+#: (longest-processing-time scheduling; measured: 962 / 964 s of tests per worker, wall time
+#: 997 -> 981 s against xdist's default order by number of tests). Files not listed follow,
+#: in their own order.
 LONGEST_FIRST = (
     "test_multistep.py",
     "test_gradients_1d.py",
