@@ -103,7 +103,7 @@ def _identify(args, scene) -> int:
         for n, g in guesses.items()
     ]
     noise = None if args.noise.strip().lower() == "auto" else _number(args.noise, "--noise")
-    obs = read_observation(args.data, args.series, noise)
+    obs = read_observation(args.data, args.series, noise, scene=scene.name)
     params = apply_overrides(read_params(args.data, scene.params), args.sets)
     kw = {} if args.max_iterations is None else {"max_iterations": args.max_iterations}
     method = {"gauss-newton": GaussNewton, "lbfgs": LBFGS, "adam": Adam}[args.method](**kw)
