@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import warnings
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -28,6 +29,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", default=None, help="output directory (default: runs/SCENE)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
+    run.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="no persistent compilation cache (default: $JAXFSI_CACHE_DIR, else ~/.cache/jaxfsi/xla; "
+        "JAXFSI_CACHE_DIR=off also turns it off)",
+    )
     show = sub.add_parser("show", help="list a scene's parameters with units and defaults")
     show.add_argument("scene")
     sub.add_parser("list", help="list the scenes")
@@ -125,6 +132,8 @@ def _fail(message: str, status: int) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    # warnings (e.g. a compilation cache that cannot be written) as one line each
+    warnings.formatwarning = lambda message, category, *a, **k: f"jaxfsi: warning: {message}\n"
     # the CLI is an application: it may switch on float64 (the library never does)
     import jax
 
@@ -148,13 +157,11 @@ def main(argv: list[str] | None = None) -> int:
             for name, value, unit, doc in rows:
                 print(f"{name:{w}s}  {value:>12s}  {unit:8s}  {doc}")
             return 0
-        if scene.kind == "fluid":  # 2-D fluid scenes (still-tank, dam-break)
-            from .runner_fluid import run_fluid_scene as run_scene
+        from .runner import run_scene
 
+        if scene.kind == "fluid":  # 2-D fluid scenes (still-tank, dam-break)
             figures = "series.png, energy.png, frame.png, run.gif"
         else:
-            from .runner import run_scene
-
             figures = "interface.png, energy.png"
             if scene.dimension == 2:
                 figures += ", frame.png, run.gif, run.xdmf"
@@ -164,13 +171,15 @@ def main(argv: list[str] | None = None) -> int:
 
         out = args.out or f"runs/{scene.name}"
         try:
-            summary = run_scene(scene.name, params, out, progress=not args.no_progress, plots=not args.no_plots)
+            summary = run_scene(
+                scene.name, params, out, progress=not args.no_progress, plots=not args.no_plots, cache=not args.no_cache
+            )
         except SimulationError as err:
             return _fail(f"{err} (partial results in {out}/run.h5)", 3)
     except ValueError as err:
         return _fail(str(err), 2)
     keys = ("scene", "scheme", "m", "dt_f", "dt_s", "dt", "particles", "steps", "precision", "dtype")
-    brief = {k: summary[k] for k in (*keys, "wall_time_s", "compile_time_s") if k in summary}
+    brief = {k: summary[k] for k in (*keys, "wall_time_s", "compile_time_s", "compile_cache") if k in summary}
     print(json.dumps({**brief, "errors": summary["errors"], "energy": summary["energy"]}, indent=2))
     print(f"wrote {out}/run.h5, {out}/summary.json" + ("" if args.no_plots else f", {figures}"))
     return 0

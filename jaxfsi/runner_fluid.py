@@ -1,6 +1,6 @@
-"""Run a 2-D fluid scene (``still-tank``, ``dam-break``) end to end: validate, build, simulate
-in chunks (one snapshot per chunk), write ``run.h5``, ``summary.json`` and the figures
-(``series.png``, ``energy.png``, ``frame.png``, ``run.gif``).
+"""What a run of a 2-D fluid scene (``still-tank``, ``dam-break``) writes and reports:
+:class:`FluidRun` for :func:`jaxfsi.runner.run_scene` (one snapshot per chunk). Figures:
+``series.png``, ``energy.png``, ``frame.png``, ``run.gif``; ``run.xdmf`` for ParaView.
 
 ``run.h5`` layout (see :mod:`jaxfsi.io.hdf5`)::
 
@@ -15,23 +15,17 @@ in chunks (one snapshot per chunk), write ``run.h5``, ``summary.json`` and the f
 
 from __future__ import annotations
 
-import json
 import math
-import platform
-import sys
 from pathlib import Path
 
 import jax
 import numpy as np
 
-from . import __version__
 from .fluid import flow
 from .io.hdf5 import RunWriter
 from .io.xdmf import write_xdmf
 from .scenes import dam_break
-from .scenes.params import flatten
-from .scenes.registry import get
-from .simulate import SimulationError
+from .simulate import FlowOutput, simulate_flow
 
 _RECORD_KEYS = ("t", "kinetic", "internal", "potential", "max_speed")
 
@@ -72,15 +66,6 @@ def snapshot_fields(model: flow.FlowModel, state: flow.FlowState) -> dict[str, d
     }
 
 
-def _finite(obj):
-    """NaN / inf as ``None`` so that summary.json is strict JSON."""
-    if isinstance(obj, dict):
-        return {k: _finite(v) for k, v in obj.items()}
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def _figures(name, params, scene, model, r, series, energy, frames, final, out: Path) -> None:
     from .io.frames import animate_frames, plot_energy_2d, plot_frame, plot_series_2d
     from .reference import martin_moyce
@@ -113,131 +98,96 @@ def _figures(name, params, scene, model, r, series, energy, frames, final, out: 
         animate_frames(ts, xs, ps, out / "run.gif", title=name, **tank)
 
 
-def run_fluid_scene(
-    name: str, params, out: str | Path | None = None, progress: bool = True, plots: bool = True
-) -> dict:
-    """Run the 2-D fluid scene ``name`` with ``params``; write into ``out`` if given.
-    Returns the summary.
+class FluidRun:
+    """A 2-D fluid scene's run: its build, its rows of ``run.h5`` and its part of the summary."""
 
-    Raises ``ValueError`` (bad parameters, before anything is compiled) or
-    :class:`SimulationError` (NaN, blow-up or a particle leaving the tank; ``run.h5`` keeps
-    what was written so far and stays readable).
-    """
-    scene = get(name)
-    if scene.kind != "fluid":
-        raise ValueError(f"scene {name!r} is not a 2-D fluid scene; use jaxfsi.runner.run_scene")
-    model, cfg, fluid0 = scene.build(params)
-    steps = scene.steps(params, model)
-    n_snap = params.snapshots
-    chunk = max(1, math.ceil(steps / n_snap)) if n_snap else min(steps, 1000)
-    flat = flatten(params)
-    dtype = str(np.asarray(fluid0.x).dtype)
-    info = {
-        "scene": name,
-        "precision": scene.precision(params),
-        "dtype": dtype,
-        "x64_enabled": bool(jax.config.jax_enable_x64),
-        "particles": int(fluid0.x.shape[0]),
-        "steps": steps,
-        "dt": float(model.dt),
-    }
-    out = Path(out) if out is not None else None
-    writer = None
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        attrs = {
-            **flat,
-            **info,
-            "jaxfsi_version": __version__,
-            "jax_version": jax.__version__,
-            "numpy_version": np.__version__,
-            "python": platform.python_version(),
-            "command": " ".join(sys.argv),
+    def __init__(self, scene, params, magnification: float | None = None):
+        self.scene, self.params = scene, params
+        self.model, self.cfg, self.fluid0 = scene.build(params)
+        self.steps = scene.steps(params, self.model)
+        self.n_snap = params.snapshots
+        self.frames: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, x, p) of each snapshot
+
+    def info(self) -> dict:
+        return {
+            "dtype": str(np.asarray(self.fluid0.x).dtype),
+            "x64_enabled": bool(jax.config.jax_enable_x64),
+            "particles": int(self.fluid0.x.shape[0]),
+            "steps": self.steps,
+            "dt": float(self.model.dt),
         }
-        writer = RunWriter(out / "run.h5", attrs)
 
-    frames: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, x, p) of each snapshot, for the GIF
+    def open(self, writer: RunWriter) -> None:
+        pass
 
-    def on_chunk(recs, state):
-        if writer is None:
-            return
+    def simulate(self, chunk: int, on_chunk, progress: bool) -> FlowOutput:
+        scene, params = self.scene, self.params
+        monitor = scene.monitor(params) if scene.monitor else None
+        args = (self.model, self.cfg, self.fluid0, self.steps)
+        kw = {"on_chunk": on_chunk, "progress": progress, "label": scene.name}
+        return simulate_flow(*args, chunk=chunk, monitor=monitor, **kw)
+
+    def write_chunk(self, writer: RunWriter, recs, state) -> None:
         writer.append("series", {"t": recs["t"], **monitored_series(recs)})
         writer.append("energy", energy_series(recs))
         writer.append("momentum", {"t": recs["t"], **{k: v for k, v in recs.items() if k.startswith("momentum_")}})
         t = float(state.t)
         # one snapshot per completed chunk (a chunk cut short by a blow-up passes the old state)
-        if n_snap and (not frames or t > frames[-1][0]):
-            fields = snapshot_fields(model, state)
+        if self.n_snap and (not self.frames or t > self.frames[-1][0]):
+            fields = snapshot_fields(self.model, state)
             writer.snapshot(t, fields)
-            frames.append((t, fields["fluid"]["x"], fields["fluid"]["p"]))
+            self.frames.append((t, fields["fluid"]["x"], fields["fluid"]["p"]))
 
-    try:
-        result = flow.simulate(
-            model,
-            cfg,
-            fluid0,
-            steps,
-            chunk=chunk,
-            monitor=scene.monitor(params) if scene.monitor else None,
-            on_chunk=on_chunk,
-            progress=progress,
-            label=name,
-        )
-    except SimulationError:
-        if writer is not None:
-            writer.close()
-        raise
-    r = result.records
-    series = monitored_series(r)
-    energy = energy_series(r)
-    final = result.state.fluid
-    errs = dict(scene.check(params, model, final)) if scene.check else {}
-    ref = scene.reference_series(params, r["t"]) if scene.reference_series else None
-    if ref is not None and scene.errors:
-        errs.update(scene.errors(params, series, ref, r["t"]))
-    total = energy["total"]
-    e0 = float(total[0])
-    cap = result.cfg
-    summary = {
-        **info,
-        "wall_time_s": result.wall_time_s,
-        "compile_time_s": result.compile_time_s,
-        "particle_steps_per_s": info["particles"] * steps / result.wall_time_s if result.wall_time_s > 0 else None,
-        "neighbours": {
-            "builds": result.builds,
-            "reallocations": result.reallocations,
-            "capacity": cap.capacity,
-            "cell_capacity": cap.cell_capacity,
-            "facet_capacity": cap.facet_capacity,
-            "facet_cell_capacity": cap.facet_cell_capacity,
-        },
-        "parameters": flat,
-        "errors": errs,
-        "energy": {
-            "initial_J": e0,
-            "final_J": float(total[-1]),
-            "final_relative_change": float((total[-1] - e0) / abs(e0)) if e0 else float("nan"),
-            "max_relative_increase": float((total.max() - e0) / abs(e0)) if e0 else float("nan"),
-        },
-        "final": {k: float(v[-1]) for k, v in series.items()},
-        "jaxfsi_version": __version__,
-    }
-    summary = _finite(summary)
-    if writer is not None:
-        if ref is not None:
+    def results(self, result: FlowOutput) -> dict:
+        scene, params, r = self.scene, self.params, result.records
+        self.series = monitored_series(r)
+        self.energy = energy_series(r)
+        errs = dict(scene.check(params, self.model, result.state.fluid)) if scene.check else {}
+        self.ref = scene.reference_series(params, r["t"]) if scene.reference_series else None
+        if self.ref is not None and scene.errors:
+            errs.update(scene.errors(params, self.series, self.ref, r["t"]))
+        total = self.energy["total"]
+        e0 = float(total[0])
+        cap = result.cfg
+        n = int(self.fluid0.x.shape[0])
+        return {
+            "particle_steps_per_s": n * self.steps / result.wall_time_s if result.wall_time_s > 0 else None,
+            "neighbours": {
+                "builds": result.builds,
+                "reallocations": result.reallocations,
+                "capacity": cap.capacity,
+                "cell_capacity": cap.cell_capacity,
+                "facet_capacity": cap.facet_capacity,
+                "facet_cell_capacity": cap.facet_cell_capacity,
+            },
+            "errors": errs,
+            "energy": {
+                "initial_J": e0,
+                "final_J": float(total[-1]),
+                "final_relative_change": float((total[-1] - e0) / abs(e0)) if e0 else float("nan"),
+                "max_relative_increase": float((total.max() - e0) / abs(e0)) if e0 else float("nan"),
+            },
+            "final": {k: float(v[-1]) for k, v in self.series.items()},
+        }
+
+    def finish(self, writer: RunWriter, result: FlowOutput) -> None:
+        if self.ref is not None:
             from .reference import martin_moyce
 
             big_t, big_z = martin_moyce.data()
             writer.write(
                 "reference",
-                {"t": r["t"], **ref, "data_T": big_t, "data_Z": big_z},
+                {"t": result.records["t"], **self.ref, "data_T": big_t, "data_Z": big_z},
                 {"kind": "experiment", "source": "Martin & Moyce 1952, n^2 = 2 (T = t sqrt(2 g / a), Z = z / a)"},
             )
-        writer.close()
+
+    def after_close(self, out: Path) -> None:
         write_xdmf(out / "run.h5")  # ParaView: particles as a time series
-        (out / "summary.json").write_text(json.dumps(summary, indent=2))
-        if plots:
-            x_final = np.asarray(final.x)
-            p_final = np.asarray(model.fluid.eos.pressure(final.rho))
-            _figures(name, params, scene, model, r, series, energy, frames, (x_final, p_final), out)
-    return summary
+
+    def figures(self, out: Path, result: FlowOutput) -> None:
+        final = result.state.fluid
+        x_final = np.asarray(final.x)
+        p_final = np.asarray(self.model.fluid.eos.pressure(final.rho))
+        r = result.records
+        args = (self.scene.name, self.params, self.scene, self.model, r, self.series, self.energy, self.frames)
+        _figures(*args, (x_final, p_final), out)

@@ -1,50 +1,93 @@
-"""The host loop: jit-compiled chunks of ``lax.scan`` over (macro) steps, checked between
-chunks for NaN and blow-up, with a progress bar and a callback that writes results.
+"""Runs of the coupled system and of a fluid in its rigid tank, through the one host loop
+(:func:`jaxfsi.hostloop.run_chunks`).
 
-The model, the scheme and the state are all arguments of the compiled chunk (not
-constants), so changing a physical parameter does not recompile.
+Compiled once per structure: the chunk, the start (``prepare`` + ``init`` + the initial
+record, one program) and the list rebuild are module-level ``jax.jit`` functions whose
+arguments are the model, the scheme (or search configuration) and the state. Their array
+leaves (moduli, densities, sound speed, loads, time steps) are traced; their static fields
+(step ratio ``m``, list capacities, counts through the array shapes, dtype) and the chunk
+length make the compiled signature. A second run in the same process that changes only
+physical values therefore compiles nothing; one that changes a count, ``m`` or a capacity
+compiles its own programs.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import time
-from collections.abc import Callable
+import functools
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .compilation import CompileStats
 from .coupling.schemes.base import AbstractScheme
 from .coupling.system import CoupledModel, CoupledState, StepRecord
 from .errors import SimulationError
-from .fluid import verlet
-from .io.progress import Progress
+from .fluid import flow, verlet
+from .fluid.state import FluidState
+from .hostloop import ChunkProgram, Failure, run_chunks
 from .scan import masked_scan
+
+__all__ = ["RunOutput", "FlowOutput", "SimulationError", "simulate", "simulate_flow", "records_to_numpy"]
 
 #: record fields that only the fluid side produces / only the solid side produces
 FLUID_FIELDS = ("fluid_kinetic", "fluid_internal", "fluid_momentum", "work_fluid", "wall_impulse", "p_interface")
 SOLID_FIELDS = ("solid_kinetic", "solid_strain", "solid_algorithmic", "u_interface", "v_interface", "work_solid")
 
 
-@dataclasses.dataclass
-class RunOutput:
-    records: dict[str, np.ndarray]  # every StepRecord field, initial state first (steps + 1 rows)
-    state: CoupledState
-    steps: int
-    wall_time_s: float  # run time after compilation
-    compile_time_s: float
-    builds: int = 0  # neighbour-list builds (schemes that rebuild them, jaxfsi.coupling.moving)
-    reallocations: int = 0  # chunks re-run with grown list buffers
-    scheme: AbstractScheme | None = None  # the scheme finally used (grown capacities)
+# --- compiled programs (module level: one compile per structure) ----------------------
+
+
+@functools.partial(jax.jit, static_argnames="length")
+def _coupled_chunk(model, scheme, aux, state, n, length: int):
+    """``length`` rows of ``scheme.step``, the first ``n`` of them steps."""
+    return masked_scan(lambda c: scheme.step(model, aux, c), state, length, n)
+
+
+@jax.jit
+def _coupled_start(model, scheme, fluid0, solid0):
+    """``prepare``, ``init`` and the initial record in one program."""
+    aux = scheme.prepare(model)
+    state = scheme.init(model, fluid0, solid0)
+    return aux, state, scheme.initial_record(model, state)
+
+
+@jax.jit
+def _coupled_rebuilt(model, scheme, state):
+    return scheme.rebuilt(model, state)
+
+
+@functools.partial(jax.jit, static_argnames="length")
+def _flow_chunk(model, cfg, monitor, state, n, length: int):
+    def one(c):
+        c = flow.step(model, cfg, c)
+        return c, flow.record(model, c, monitor)
+
+    return masked_scan(one, state, length, n)
+
+
+@jax.jit
+def _flow_start(model, cfg, monitor, fluid0):
+    state = flow.init(model, cfg, fluid0)
+    return state, flow.record(model, state, monitor)
+
+
+@jax.jit
+def _flow_lists(cfg, x, facet_x):
+    return verlet.build(cfg, x, facet_x)
+
+
+def _clear(state):
+    return eqx.tree_at(lambda s: s.lists, state, verlet.clear_flags(state.lists))
+
+
+# --- coupled runs ---------------------------------------------------------------------
 
 
 def records_to_numpy(rec: StepRecord) -> dict[str, np.ndarray]:
     return {f.name: np.asarray(getattr(rec, f.name)) for f in dataclasses.fields(rec)}
-
-
-def _stack0(rec: StepRecord) -> dict[str, np.ndarray]:
-    return {k: v[None] for k, v in records_to_numpy(rec).items()}
 
 
 def _first_bad(recs: dict[str, np.ndarray], names) -> int | None:
@@ -57,8 +100,9 @@ def _first_bad(recs: dict[str, np.ndarray], names) -> int | None:
     return bad
 
 
-def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: float, blow_up: float) -> int:
-    """Number of valid rows of a chunk; raises :class:`SimulationError` past them."""
+def coupled_failure(recs: dict[str, np.ndarray], energy_scale: float, blow_up: float) -> Failure | None:
+    """The first row of coupled records with a non-finite fluid or solid field, or a total
+    energy above ``blow_up`` x ``energy_scale`` (J)."""
     bf, bs = _first_bad(recs, FLUID_FIELDS), _first_bad(recs, SOLID_FIELDS)
     total = (
         recs["fluid_kinetic"]
@@ -72,28 +116,72 @@ def check_chunk(recs: dict[str, np.ndarray], first_step: int, energy_scale: floa
     if big.size:
         candidates.append((int(big[0]), "energy"))
     if not candidates:
-        return recs["t"].shape[0]
+        return None
     row = min(c[0] for c in candidates)
     subs = sorted({c[1] for c in candidates if c[0] == row})
     where = " and ".join(s for s in subs if s != "energy") or "coupled system"
     kind = (
         "non-finite values"
         if any(s != "energy" for s in subs)
-        else (f"energy blow-up (|E| > {blow_up:g} x {energy_scale:.4g} J)")
+        else f"energy blow-up (|E| > {blow_up:g} x {energy_scale:.4g} J)"
     )
-    step = first_step + row
-    t = float(recs["t"][row - 1]) if row > 0 else float("nan")
-    raise SimulationError(f"{kind} at step {step} in the {where} (last good time t = {t:.6g} s)", step, where, t)
+    return Failure(row, kind, where)
 
 
-def _compiled_chunk(model, scheme, aux, state, length: int):
-    """The compiled chunk ``(model, scheme, aux, state, n) -> (state, records)`` of ``length``
-    rows, the first ``n`` of them steps (:func:`masked_scan`)."""
+class CoupledProgram(ChunkProgram):
+    """A coupled run: ``scheme`` stepping ``model`` from ``fluid0``, ``solid0``.
 
-    def run(model, scheme, aux, state, n):
-        return masked_scan(lambda c: scheme.step(model, aux, c), state, length, n)
+    The blow-up scale is the initial energy plus gravity's potential (it can turn into
+    kinetic energy) plus the work done so far on the fluid's moving walls."""
 
-    return jax.jit(run).lower(model, scheme, aux, state, jnp.int32(length)).compile()
+    def __init__(self, model: CoupledModel, scheme: AbstractScheme, fluid0, solid0, blow_up: float):
+        self.model, self.scheme, self.fluid0, self.solid0, self.blow_up = model, scheme, fluid0, solid0, blow_up
+        self.aux = None
+        self.scale = 1e-30
+
+    def start(self):
+        self.aux, state, rec = _coupled_start(self.model, self.scheme, self.fluid0, self.solid0)
+        rec0 = {k: v[None] for k, v in records_to_numpy(jax.device_get(rec)).items()}
+        e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
+        gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
+        self.scale = max(abs(e0) + gravity, 1e-30)
+        return state, rec0
+
+    def chunk(self, state, n, length):
+        return _coupled_chunk(self.model, self.scheme, self.aux, state, jnp.int32(n), length=length)
+
+    def flatten(self, records):
+        return records_to_numpy(jax.device_get(records))
+
+    def first_failure(self, recs):
+        return coupled_failure(recs, self.scale, self.blow_up)
+
+    def accepted(self, recs):
+        self.scale += float(np.nansum(np.abs(recs["work_walls"])))
+
+    def lists(self, state):
+        return None if state.lists is None else jax.device_get(state.lists)
+
+    def cleared(self, state):
+        return state if state.lists is None else _clear(state)
+
+    def regrow(self, state, lists):
+        self.scheme = self.scheme.grown(lists)
+        return _coupled_rebuilt(self.model, self.scheme, state)
+
+
+@dataclasses.dataclass
+class RunOutput:
+    records: dict[str, np.ndarray]  # every StepRecord field, initial state first (steps + 1 rows)
+    state: CoupledState
+    steps: int
+    wall_time_s: float  # stepping of the kept chunks (no compile, no re-runs)
+    compile_time_s: float  # compiling only
+    rerun_time_s: float = 0.0  # stepping of chunks re-run after a list overflow
+    builds: int = 0  # neighbour-list builds (schemes that rebuild them, jaxfsi.coupling.moving)
+    reallocations: int = 0  # chunks re-run with grown list buffers
+    scheme: AbstractScheme | None = None  # the scheme finally used (grown capacities)
+    compile: CompileStats | None = None  # backend compiles and persistent-cache hits of the run
 
 
 def simulate(
@@ -104,7 +192,7 @@ def simulate(
     steps: int,
     *,
     chunk: int | None = None,
-    on_chunk: Callable[[dict[str, np.ndarray], CoupledState], None] | None = None,
+    on_chunk=None,
     progress: bool = True,
     label: str = "run",
     blow_up: float = 100.0,
@@ -116,99 +204,116 @@ def simulate(
     A NaN, or a total energy above ``blow_up`` x its initial scale, raises
     :class:`SimulationError` naming the step and the subdomain.
     """
-    if steps < 1:
-        raise ValueError(f"steps must be >= 1 (got {steps})")
-    chunk = min(chunk or steps, steps)
-    t0 = time.perf_counter()
-    aux = _call("prepare")(scheme, model)
-    state = _call("init")(scheme, model, fluid0, solid0)
-    rec0 = _stack0(_call("initial_record")(scheme, model, state))
-    compiled: dict[int, object] = {}
-
-    def fn(length: int):
-        if length not in compiled:
-            compiled[length] = _compiled_chunk(model, scheme, aux, state, length)
-        return compiled[length]
-
-    fn(chunk)
-    compile_time = time.perf_counter() - t0
-    e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
-    # gravity's potential energy can turn into kinetic energy (a collapsing column): it is
-    # part of the scale that a blow-up is measured against
-    gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
-    base_scale, wall_work = max(abs(e0) + gravity, 1e-30), 0.0
-    if on_chunk:
-        on_chunk(rec0, state)
-    parts = [rec0]
-    bar = Progress(steps, label=label, enabled=progress)
-    done, builds, reallocs, rerun_time = 0, 0, 0, 0.0
-    t_run = time.perf_counter()
-    try:
-        while done < steps:
-            length = min(chunk, steps - done)
-            if state.lists is not None:
-                state = dataclasses.replace(state, lists=verlet.clear_flags(state.lists))
-            state_new, rec = fn(chunk)(model, scheme, aux, state, jnp.int32(length))
-            rec = jax.tree.map(lambda a, k=length: a[:k], rec)
-            if state_new.lists is not None:
-                lists = jax.device_get(state_new.lists)
-                if bool(lists.overflow):
-                    tr = time.perf_counter()
-                    scheme, state = _regrow(model, scheme, state, lists, done, length)
-                    compiled.clear()
-                    fn(chunk)
-                    reallocs += 1
-                    rerun_time += time.perf_counter() - tr
-                    continue
-                builds += int(lists.builds)
-            recs = records_to_numpy(jax.device_get(rec))
-            wall_work += float(np.nansum(np.abs(recs["work_walls"])))
-            try:
-                check_chunk(recs, done + 1, base_scale + wall_work, blow_up)
-            except SimulationError as err:
-                good = err.step - done - 1
-                valid = {k: v[:good] for k, v in recs.items()}
-                if on_chunk and good > 0:
-                    on_chunk(valid, state)
-                raise
-            state = state_new
-            done += recs["t"].shape[0]
-            parts.append(recs)
-            if on_chunk:
-                on_chunk(recs, state)
-            bar.update(done, f"t = {float(recs['t'][-1]):.4g} s")
-    finally:
-        bar.close()
-    wall = time.perf_counter() - t_run - rerun_time
-    records = {k: np.concatenate([p[k] for p in parts], axis=0) for k in rec0}
+    program = CoupledProgram(model, scheme, fluid0, solid0, blow_up)
+    out = run_chunks(program, steps, chunk=chunk, on_chunk=on_chunk, progress=progress, label=label)
     return RunOutput(
-        records=records,
-        state=state,
+        records=out.records,
+        state=out.state,
         steps=steps,
-        wall_time_s=wall,
-        compile_time_s=compile_time + rerun_time,
-        builds=builds,
-        reallocations=reallocs,
-        scheme=scheme,
+        wall_time_s=out.wall_time_s,
+        compile_time_s=out.compile_time_s,
+        rerun_time_s=out.rerun_time_s,
+        builds=out.builds,
+        reallocations=out.reallocations,
+        scheme=program.scheme,
+        compile=out.compile,
     )
 
 
-def _regrow(model, scheme, state, lists, done: int, length: int):
-    """After a chunk whose neighbour lists overflowed: the scheme with grown capacities and
-    ``state`` (the chunk's start) with fresh lists of them. A particle outside the search
-    grid is a :class:`SimulationError` (it left the tank)."""
-    if int(lists.outside) > 0:
-        raise SimulationError(
-            f"{int(lists.outside)} particles left the domain box during steps {done + 1}..{done + length} in the fluid",
-            done + 1,
-            "fluid",
-            float(state.t),
-        )
-    scheme = scheme.grown(lists)
-    return scheme, _call("rebuilt")(scheme, model, state)
+# --- a fluid in its rigid tank ----------------------------------------------------------
 
 
-def _call(method: str):
-    """``scheme.method(*args)`` compiled with the scheme as an argument (its arrays traced,
-    its static fields part of the compiled signature)."""
-    return jax.jit(lambda scheme, *args: getattr(scheme, method)(*args))
+class FlowProgram(ChunkProgram):
+    """A 2-D fluid in its rigid walls (:mod:`jaxfsi.fluid.flow`); ``monitor`` a pytree
+    callable ``monitor(model, fluid) -> {name: scalar}`` (its leaves traced) or ``None``.
+
+    A row fails when its energy or largest speed is not finite, or its energy departs from
+    the initial one by more than ``blow_up`` x (|E0| + |gravity potential|)."""
+
+    initial_builds = 1
+
+    def __init__(self, model: flow.FlowModel, cfg: verlet.SearchConfig, fluid0: FluidState, monitor, blow_up):
+        self.model, self.cfg, self.fluid0, self.monitor, self.blow_up = model, cfg, fluid0, monitor, blow_up
+
+    def start(self):
+        state, rec = _flow_start(self.model, self.cfg, self.monitor, self.fluid0)
+        rec0 = {k: v[None] for k, v in flow.flatten_record(rec).items()}
+        self.e0 = float(rec0["kinetic"][0] + rec0["internal"][0] + rec0["potential"][0])
+        self.scale = abs(self.e0) + 1e-30 + abs(float(rec0["potential"][0]))
+        return state, rec0
+
+    def chunk(self, state, n, length):
+        return _flow_chunk(self.model, self.cfg, self.monitor, state, jnp.int32(n), length=length)
+
+    def flatten(self, records):
+        return flow.flatten_record(records)
+
+    def first_failure(self, recs):
+        energy = recs["kinetic"] + recs["internal"] + recs["potential"]
+        bad = ~np.isfinite(energy) | ~np.isfinite(recs["max_speed"])
+        bad |= np.abs(energy - self.e0) > self.blow_up * self.scale
+        if not bad.any():
+            return None
+        return Failure(int(np.flatnonzero(bad)[0]), "non-finite values or energy blow-up", "fluid")
+
+    def lists(self, state):
+        return jax.device_get(state.lists)
+
+    def cleared(self, state):
+        return _clear(state)
+
+    def regrow(self, state, lists):
+        self.cfg = self.cfg.grown(lists)
+        fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
+        return eqx.tree_at(lambda s: s.lists, state, fresh)
+
+
+@dataclasses.dataclass
+class FlowOutput:
+    records: dict[str, np.ndarray]  # flat series (initial state first): t, kinetic, ..., monitors
+    state: flow.FlowState
+    cfg: verlet.SearchConfig  # the capacities finally used
+    steps: int
+    wall_time_s: float  # stepping of the kept chunks (no compile, no re-runs)
+    compile_time_s: float  # compiling only
+    builds: int  # neighbour-list builds over the run
+    reallocations: int
+    rerun_time_s: float = 0.0
+    compile: CompileStats | None = None
+
+
+def simulate_flow(
+    model: flow.FlowModel,
+    cfg: verlet.SearchConfig,
+    fluid0: FluidState,
+    steps: int,
+    *,
+    chunk: int = 200,
+    monitor=None,
+    on_chunk=None,
+    progress: bool = True,
+    label: str = "fluid",
+    blow_up: float = 100.0,
+) -> FlowOutput:
+    """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``.
+
+    ``monitor(model, fluid) -> {name: scalar}`` adds scene series to the records (a pytree:
+    an equinox module whose fields are traced, so a scene's monitor with other values does
+    not recompile). A chunk whose lists overflowed is re-run from its start with the grown
+    capacities. NaN, a blow-up, or a particle outside the grid box raises
+    :class:`SimulationError` naming the step.
+    """
+    program = FlowProgram(model, cfg, fluid0, monitor, blow_up)
+    out = run_chunks(program, steps, chunk=chunk, on_chunk=on_chunk, progress=progress, label=label)
+    return FlowOutput(
+        records=out.records,
+        state=out.state,
+        cfg=program.cfg,
+        steps=steps,
+        wall_time_s=out.wall_time_s,
+        compile_time_s=out.compile_time_s,
+        builds=out.builds,
+        reallocations=out.reallocations,
+        rerun_time_s=out.rerun_time_s,
+        compile=out.compile,
+    )

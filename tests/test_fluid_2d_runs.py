@@ -8,17 +8,17 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 
-from jaxfsi.fluid import flow
 from jaxfsi.scenes import dam_break, still_tank
 from jaxfsi.scenes.params import Precision
 from jaxfsi.scenes.tank_2d import CorrectionKind
+from jaxfsi.simulate import simulate_flow
 
 
 def _run(params, cfg_change=None, steps=60):
     model, cfg, f0 = still_tank.build(params)
     if cfg_change:
         cfg = cfg_change(cfg)
-    return flow.simulate(model, cfg, f0, steps, chunk=30, progress=False)
+    return simulate_flow(model, cfg, f0, steps, chunk=30, progress=False)
 
 
 def test_list_reuse_and_reallocation_change_nothing():
@@ -45,7 +45,7 @@ def test_still_tank_stays_hydrostatic_for_one_second():
     Measured: p99 1.1 %, away from walls 0.4 %, max 2.4 % (bottom corners), |v| 0.56 %."""
     p = still_tank.StillTankParams()
     model, cfg, f0 = still_tank.build(p)
-    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
+    out = simulate_flow(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
     assert out.state.fluid.x.dtype == jnp.float32
     res = still_tank.check(p, model, out.state.fluid)
     assert res["pressure_error_p99"] < 0.02
@@ -63,7 +63,7 @@ def test_still_tank_slides_along_walls_without_the_correction():
     p = still_tank.StillTankParams(t_end=0.3)
     p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, correction=CorrectionKind.NONE))
     model, cfg, f0 = still_tank.build(p)
-    out = flow.simulate(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
+    out = simulate_flow(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
     assert np.max(out.records["max_speed"]) > 0.03 * np.sqrt(9.81 * p.depth)
 
 
@@ -73,7 +73,7 @@ def test_dam_break_front_against_martin_moyce():
     p = dam_break.DamBreakParams(t_end=0.26)
     p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.01))
     model, cfg, f0 = dam_break.build(p)
-    out = flow.simulate(
+    out = simulate_flow(
         model, cfg, f0, dam_break.steps(p, model), chunk=500, monitor=dam_break.monitor_fn(p), progress=False
     )
     r = out.records

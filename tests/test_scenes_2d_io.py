@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from jaxfsi.cli import main
-from jaxfsi.runner_fluid import run_fluid_scene
+from jaxfsi.runner import run_scene
 from jaxfsi.scenes import dam_break, still_tank
 from jaxfsi.scenes.params import unflatten
 from jaxfsi.simulate import SimulationError
@@ -144,7 +144,7 @@ def test_run_is_reproducible_from_its_file(runs, tmp_path):
     flat = {k: v for k, v in _attrs(out / "run.h5").items() if k.split(".")[0] in names}
     p = unflatten(dam_break.DamBreakParams, flat)
     assert p.fluid.dx == 0.02 and p.t_end == 0.005 and p.snapshots == 3 and p.precision.value == "float32"
-    s = run_fluid_scene(dam_break.NAME, p, tmp_path, progress=False, plots=False)
+    s = run_scene(dam_break.NAME, p, tmp_path, progress=False, plots=False)
     assert s["steps"] == _attrs(out / "run.h5")["steps"]
     with h5py.File(out / "run.h5", "r") as a, h5py.File(tmp_path / "run.h5", "r") as b:
         assert set(a["series"]) == set(b["series"])
@@ -198,10 +198,10 @@ def test_simulation_error_keeps_a_readable_file(tmp_path, monkeypatch):
         on_chunk({k: np.zeros(1) for k in names}, SimpleNamespace(fluid=fluid0, t=np.float64(0.0)))
         raise SimulationError("non-finite values at step 3 in the fluid", 3, "fluid", 0.0)
 
-    monkeypatch.setattr(runner_fluid.flow, "simulate", failing)
+    monkeypatch.setattr(runner_fluid, "simulate_flow", failing)
     p = unflatten(still_tank.StillTankParams, {"fluid.dx": 0.02, "t_end": 0.01, "precision": "float64"})
     with pytest.raises(SimulationError, match="step 3"):
-        run_fluid_scene(still_tank.NAME, p, tmp_path, progress=False)
+        run_scene(still_tank.NAME, p, tmp_path, progress=False)
     with h5py.File(tmp_path / "run.h5", "r") as f:
         assert f["series/t"].shape == (1,) and "bottom_pressure" in f["series"]
         assert f["snapshots/fluid/x"].shape[0] == 1 and f["snapshots/fluid/p"].dtype == np.float64

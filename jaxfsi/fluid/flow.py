@@ -1,16 +1,13 @@
 """A fluid bounded by its own (rigid) walls, stepped in time: the 2-D fluid scenes' loop.
 
 ``step`` = refresh the neighbour lists (Verlet skin, :mod:`jaxfsi.fluid.verlet`) + one RK2
-mid-point step. :func:`simulate` runs compiled chunks of ``lax.scan`` on the host, re-runs a
-chunk with larger buffers when a list overflowed (a neighbour is never dropped), and stops
-with :class:`~jaxfsi.errors.SimulationError` (subdomain ``fluid``) on NaN, blow-up or a
-particle leaving the domain.
+mid-point step; ``record`` what a step reports. The host loop that runs them in compiled
+chunks (list overflow re-runs, NaN and blow-up checks, progress) is
+:func:`jaxfsi.simulate.simulate_flow`.
 """
 
 from __future__ import annotations
 
-import dataclasses
-import time
 from collections.abc import Callable
 
 import equinox as eqx
@@ -19,9 +16,6 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
-from ..errors import SimulationError
-from ..io.progress import Progress
-from ..scan import masked_scan
 from . import rates as fr
 from . import verlet
 from .boundary import FluidWalls, rk2_step
@@ -56,7 +50,8 @@ class FlowRecord(eqx.Module):
     monitors: dict  # scene series, name -> scalar
 
 
-def _record(model: FlowModel, s: FlowState, monitor: Callable | None) -> FlowRecord:
+def record(model: FlowModel, s: FlowState, monitor: Callable | None = None) -> FlowRecord:
+    """The record of a state; ``monitor(model, fluid) -> {name: scalar}`` adds scene series."""
     kin, internal = fr.energy(model.fluid, s.fluid)
     f = s.fluid
     pot = -jnp.sum(f.mass * sum(model.fluid.gravity[a] * f.x[:, a] for a in range(f.x.shape[1])))
@@ -68,7 +63,7 @@ def _record(model: FlowModel, s: FlowState, monitor: Callable | None) -> FlowRec
         potential=pot,
         momentum=fr.momentum(f),
         max_speed=speed,
-        monitors=monitor(model, f) if monitor else {},
+        monitors={} if monitor is None else monitor(model, f),
     )
 
 
@@ -88,19 +83,9 @@ def step(model: FlowModel, cfg: verlet.SearchConfig, s: FlowState) -> FlowState:
     return FlowState(fluid=fluid, lists=lists, t=s.t + model.dt, n=s.n + 1)
 
 
-@dataclasses.dataclass
-class FlowOutput:
-    records: dict[str, np.ndarray]  # flat series (initial state first): t, kinetic, ..., monitors
-    state: FlowState
-    cfg: verlet.SearchConfig  # the capacities finally used
-    steps: int
-    wall_time_s: float  # after compilation
-    compile_time_s: float
-    builds: int  # neighbour-list builds over the run
-    reallocations: int
-
-
-def _flatten(rec: FlowRecord) -> dict[str, np.ndarray]:
+def flatten_record(rec: FlowRecord) -> dict[str, np.ndarray]:
+    """A record (or a stack of them) as flat NumPy series: t, kinetic, internal, potential,
+    max_speed, momentum_x, momentum_y (, momentum_z) and the monitors."""
     r = jax.device_get(rec)
     out = {
         "t": np.asarray(r.t),
@@ -115,128 +100,3 @@ def _flatten(rec: FlowRecord) -> dict[str, np.ndarray]:
     for k, v in r.monitors.items():
         out[k] = np.asarray(v)
     return out
-
-
-def _compile(model, cfg, state, length: int, monitor):
-    """The compiled chunk ``(model, cfg, state, n) -> (state, records)`` of ``length`` rows,
-    the first ``n`` of them steps (:func:`jaxfsi.scan.masked_scan`)."""
-
-    def run(model, cfg, state, n):
-        def one(c):
-            c = step(model, cfg, c)
-            return c, _record(model, c, monitor)
-
-        return masked_scan(one, state, length, n)
-
-    return jax.jit(run).lower(model, cfg, state, jnp.int32(length)).compile()
-
-
-def simulate(
-    model: FlowModel,
-    cfg: verlet.SearchConfig,
-    fluid0: FluidState,
-    steps: int,
-    *,
-    chunk: int = 200,
-    monitor: Callable | None = None,
-    on_chunk: Callable[[dict[str, np.ndarray], FlowState], None] | None = None,
-    progress: bool = True,
-    label: str = "fluid",
-    blow_up: float = 100.0,
-) -> FlowOutput:
-    """Run ``steps`` steps from ``fluid0``.
-
-    ``monitor(model, fluid) -> {name: scalar}`` adds scene series to the records (traced).
-    ``on_chunk(records, state)`` is called with the initial record, then with every chunk's
-    valid records. A chunk whose lists overflowed is re-run from its start with the grown
-    capacities (and recompiled). NaN, a kinetic + internal energy above ``blow_up`` times its
-    scale, or a particle outside the grid box raises ``SimulationError`` naming the step.
-    """
-    if steps < 1:
-        raise ValueError(f"steps must be >= 1 (got {steps})")
-    chunk = max(1, min(chunk, steps))
-    t0 = time.perf_counter()
-    state = jax.jit(init)(model, cfg, fluid0)
-    rec0 = {k: v[None] for k, v in _flatten(jax.jit(_record, static_argnums=2)(model, state, monitor)).items()}
-    compiled: dict[tuple, object] = {}
-    compile_time = 0.0
-
-    def fn(length):
-        nonlocal compile_time
-        key = (cfg.capacities, length)
-        if key not in compiled:
-            tc = time.perf_counter()
-            compiled[key] = _compile(model, cfg, state, length, monitor)
-            compile_time += time.perf_counter() - tc
-        return compiled[key]
-
-    fn(chunk)
-    compile_time = time.perf_counter() - t0
-    scale = abs(float(rec0["kinetic"][0] + rec0["internal"][0] + rec0["potential"][0])) + 1e-30
-    grav_scale = abs(float(rec0["potential"][0]))
-    if on_chunk:
-        on_chunk(rec0, state)
-    parts, done, builds, reallocs, run_time = [rec0], 0, 1, 0, 0.0
-    bar = Progress(steps, label=label, enabled=progress)
-    try:
-        while done < steps:
-            length = min(chunk, steps - done)
-            start = eqx.tree_at(lambda s: s.lists, state, verlet.clear_flags(state.lists))
-            f = fn(chunk)
-            t_r = time.perf_counter()
-            new, rec = f(model, cfg, start, jnp.int32(length))
-            rec = jax.tree.map(lambda a, k=length: a[:k], rec)
-            lists = jax.device_get(new.lists)
-            if bool(lists.overflow):
-                if int(lists.outside) > 0:
-                    raise SimulationError(
-                        f"{int(lists.outside)} particles left the domain box during steps {done + 1}.."
-                        f"{done + length} in the fluid",
-                        done + 1,
-                        "fluid",
-                        float(state.t),
-                    )
-                cfg = cfg.grown(lists)
-                reallocs += 1
-                fresh = jax.jit(verlet.build)(cfg, state.fluid.x, model.walls.rigid.x)
-                state = eqx.tree_at(lambda s: s.lists, state, fresh)
-                continue
-            recs = _flatten(rec)
-            run_time += time.perf_counter() - t_r
-            energy = recs["kinetic"] + recs["internal"] + recs["potential"]
-            bad = ~np.isfinite(energy) | ~np.isfinite(recs["max_speed"])
-            bad |= np.abs(energy - (rec0["kinetic"][0] + rec0["internal"][0] + rec0["potential"][0])) > blow_up * (
-                scale + grav_scale
-            )
-            if bad.any():
-                row = int(np.flatnonzero(bad)[0])
-                if on_chunk and row > 0:
-                    on_chunk({k: v[:row] for k, v in recs.items()}, state)
-                t_last = float(recs["t"][row - 1]) if row else float(state.t)
-                raise SimulationError(
-                    f"non-finite values or energy blow-up at step {done + row + 1} in the fluid "
-                    f"(last good time t = {t_last:.6g} s)",
-                    done + row + 1,
-                    "fluid",
-                    t_last,
-                )
-            builds += int(lists.builds)
-            state = new
-            done += length
-            parts.append(recs)
-            if on_chunk:
-                on_chunk(recs, state)
-            bar.update(done, f"t = {float(recs['t'][-1]):.4g} s")
-    finally:
-        bar.close()
-    records = {k: np.concatenate([p[k] for p in parts]) for k in rec0}
-    return FlowOutput(
-        records=records,
-        state=state,
-        cfg=cfg,
-        steps=steps,
-        wall_time_s=run_time,
-        compile_time_s=compile_time,
-        builds=builds,
-        reallocations=reallocs,
-    )

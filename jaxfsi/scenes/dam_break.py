@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -59,16 +61,22 @@ def steps(p: DamBreakParams, model) -> int:
     return n_steps(p.t_end, float(model.dt))
 
 
-def monitor_fn(p: DamBreakParams):
-    dx = p.fluid.dx
+class FrontMonitor(eqx.Module):
+    """The surge front (the largest ``x`` within ``2 dx`` of the bed) and the water height at
+    the left wall, m. ``dx`` (m) is a traced leaf: another spacing does not recompile."""
 
-    def monitor(model, fluid):
+    dx: float | jax.Array
+
+    def __call__(self, model, fluid):
+        dx = self.dx
         near_bed = fluid.x[:, 1] < 2.0 * dx
         front = jnp.max(jnp.where(near_bed, fluid.x[:, 0], 0.0)) + 0.5 * dx
         at_wall = jnp.max(jnp.where(fluid.x[:, 0] < 2.0 * dx, fluid.x[:, 1], 0.0)) + 0.5 * dx
         return {"front_position": front, "water_height_at_wall": at_wall}
 
-    return monitor
+
+def monitor_fn(p: DamBreakParams) -> FrontMonitor:
+    return FrontMonitor(dx=p.fluid.dx)
 
 
 def reference_series(p: DamBreakParams, t: np.ndarray) -> dict[str, np.ndarray]:

@@ -295,9 +295,13 @@ def build(p: DamBreakElasticWallParams):
         facet_slots=None,
         probes=jnp.asarray([int(mesh.nodes("top_left")[0])], jnp.int32),
     )
-    lists = jax.jit(lambda sch, *a: sch.build_lists(*a))(scheme, model, fluid0, zeros)
+    lists = _build_lists(scheme, model, fluid0, zeros)
     model = dataclasses.replace(model, neighbours=lists.pairs, facet_slots=lists.facets)
     return model, scheme, fluid0, solid0
+
+
+#: the initial lists, compiled once per structure (module level: a second build reuses it)
+_build_lists = jax.jit(lambda scheme, *args: scheme.build_lists(*args))
 
 
 # --- what a run reports ---------------------------------------------------------------------

@@ -11,9 +11,10 @@ from .params import check_run_options
 
 @dataclasses.dataclass(frozen=True)
 class Scene:
-    """A scene. ``kind`` picks the runner: ``"coupled"`` (:func:`jaxfsi.runner.run_scene`,
-    fluid + solid, 1-D and 2-D) or ``"fluid"`` (:func:`jaxfsi.runner_fluid.run_fluid_scene`, a 2-D
-    fluid in its rigid tank); the signatures below are those of each kind."""
+    """A scene. ``kind`` says what :func:`jaxfsi.runner.run_scene` runs: ``"coupled"`` (fluid +
+    solid, 1-D and 2-D, :class:`jaxfsi.runner_coupled.CoupledRun`) or ``"fluid"`` (a 2-D fluid
+    in its rigid tank, :class:`jaxfsi.runner_fluid.FluidRun`); the signatures below are those
+    of each kind."""
 
     name: str
     summary: str

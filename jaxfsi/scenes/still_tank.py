@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -59,10 +61,14 @@ def steps(p: StillTankParams, model) -> int:
     return n_steps(p.t_end, float(model.dt))
 
 
-def monitor_fn(p: StillTankParams):
-    dx = p.fluid.dx
+class BottomMonitor(eqx.Module):
+    """The mean pressure of the bottom row (Pa, particles within ``dx`` of the bed) and the
+    surface height (m). ``dx`` (m) is a traced leaf: another spacing does not recompile."""
 
-    def monitor(model, fluid):
+    dx: float | jax.Array
+
+    def __call__(self, model, fluid):
+        dx = self.dx
         y = fluid.x[:, 1]
         bottom = y < dx
         pr = model.fluid.eos.pressure(fluid.rho)
@@ -71,7 +77,9 @@ def monitor_fn(p: StillTankParams):
             "surface_height": jnp.max(y) + 0.5 * dx,
         }
 
-    return monitor
+
+def monitor_fn(p: StillTankParams) -> BottomMonitor:
+    return BottomMonitor(dx=p.fluid.dx)
 
 
 def check(p: StillTankParams, model, fluid) -> dict:
@@ -85,12 +93,14 @@ def check(p: StillTankParams, model, fluid) -> dict:
     below = x[:, 1] < p.depth - 3.0 * p.fluid.dx  # below the surface layer
     err = np.abs(pr - exact)[below] / rho_g_h
     bulk = below & (x[:, 0] > 2 * h) & (x[:, 0] < p.tank.width - 2 * h) & (x[:, 1] > 2 * h)
+    away = np.abs(pr - exact)[bulk] / rho_g_h
     inside = (x[:, 0] > 0) & (x[:, 0] < p.tank.width) & (x[:, 1] > 0) & (x[:, 1] < p.tank.height)
     return {
         "pressure_error_max": float(err.max()),
         "pressure_error_p99": float(np.percentile(err, 99)),
         "pressure_error_rms": float(np.sqrt(np.mean(err**2))),
-        "pressure_error_max_away_from_walls": float((np.abs(pr - exact)[bulk] / rho_g_h).max()),
+        # NaN for a tank too coarse to have particles 2h away from every wall
+        "pressure_error_max_away_from_walls": float(away.max()) if away.size else float("nan"),
         "max_speed_over_sqrt_gH": float(np.hypot(v[:, 0], v[:, 1]).max() / np.sqrt(p.fluid.g * p.depth)),
         "particles_outside": int((~inside).sum()),
     }

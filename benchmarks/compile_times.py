@@ -1,0 +1,165 @@
+"""Compile times of every scene: cold (empty persistent cache), warm (a second process with
+the cache of the first), the size of the compiled step chunk (StableHLO ops) and the
+stepping time per step.
+
+Each measurement is a fresh process (``--child``), as a user's ``jaxfsi run`` is. The scenes
+run at their default parameters to a short end time (a few chunks: the compile does not
+depend on the end time, jaxfsi.hostloop.compiled_length).
+
+    python benchmarks/compile_times.py            # all five scenes -> benchmarks/results/compile_times.json
+    python benchmarks/compile_times.py --smoke    # shock-1d, tiny, JSON to a temporary directory
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+#: per scene: overrides that keep the default structure but stop early (compile is unchanged)
+SHORT = {
+    "shock-1d": {"t_end": 2e-4},
+    "still-tank": {"t_end": 0.05},
+    "dam-break": {"t_end": 0.02},
+    "hydrostatic-plate": {"t_end": 2e-3},
+    "dam-break-elastic-wall": {"t_end": 0.01},
+}
+SMOKE = {"shock-1d": {"t_end": 1e-4, "fluid.particles": 100, "solid.elements": 10}}
+
+#: the issue's cold-compile targets on 2 cores, s
+TARGETS = {
+    "shock-1d": 3.0,
+    "still-tank": 8.0,
+    "dam-break": 8.0,
+    "hydrostatic-plate": 8.0,
+    "dam-break-elastic-wall": 15.0,
+}
+
+
+def hlo_ops(name: str, params) -> int:
+    """StableHLO ops of the scene's compiled step chunk (lines that define a value)."""
+    import jax.numpy as jnp
+
+    from jaxfsi import simulate as sim
+    from jaxfsi.hostloop import compiled_length
+    from jaxfsi.runner import default_chunk
+    from jaxfsi.scenes.registry import get
+
+    scene = get(name)
+    built = scene.build(params)
+    if scene.kind == "fluid":
+        model, cfg, f0 = built
+        steps = scene.steps(params, model)
+        rows = compiled_length(default_chunk(steps, params.snapshots))
+        monitor = scene.monitor(params) if scene.monitor else None
+        state, _ = sim._flow_start(model, cfg, monitor, f0)
+        text = sim._flow_chunk.lower(model, cfg, monitor, state, jnp.int32(1), length=rows).as_text()
+    else:
+        model, scheme, f0, s0 = built
+        steps = scene.steps(params, scheme)
+        rows = compiled_length(default_chunk(steps, getattr(params, "snapshots", 0)))
+        aux, state, _ = sim._coupled_start(model, scheme, f0, s0)
+        text = sim._coupled_chunk.lower(model, scheme, aux, state, jnp.int32(1), length=rows).as_text()
+    return sum(1 for line in text.splitlines() if " = " in line and not line.lstrip().startswith("//"))
+
+
+def child(name: str, sets: dict, ops: bool) -> dict:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from jaxfsi.runner import run_scene
+    from jaxfsi.scenes.params import unflatten
+    from jaxfsi.scenes.registry import get
+
+    scene = get(name)
+    params = unflatten(scene.params, sets)
+    t0 = time.perf_counter()
+    s = run_scene(name, params, None, progress=False, plots=False)
+    res = {
+        "total_s": time.perf_counter() - t0,
+        "compile_time_s": s["compile_time_s"],
+        "wall_time_s": s["wall_time_s"],
+        "steps": s["steps"],
+        "time_per_step_s": s["wall_time_s"] / s["steps"],
+        "compile_cache": s["compile_cache"],
+        "backend_compiles": s["backend_compiles"],
+    }
+    if ops:
+        res["hlo_ops"] = hlo_ops(name, params)
+    return res
+
+
+def measure(name: str, sets: dict, cache: Path, ops: bool) -> dict:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["JAXFSI_CACHE_DIR"] = str(cache)
+    cmd = [sys.executable, __file__, "--child", name, "--sets", json.dumps(sets)] + (["--ops"] if ops else [])
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
+    if p.returncode != 0:
+        raise RuntimeError(f"{name}: {p.stderr[-2000:]}")
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--smoke", action="store_true", help="shock-1d only, tiny; JSON to a temporary directory")
+    ap.add_argument("--scenes", nargs="*", default=None)
+    ap.add_argument("--out", default=None, help="JSON path (default: benchmarks/results/compile_times.json)")
+    ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--sets", default="{}", help=argparse.SUPPRESS)
+    ap.add_argument("--ops", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(child(args.child, json.loads(args.sets), args.ops)))
+        return 0
+    table = SMOKE if args.smoke else {k: v for k, v in SHORT.items() if not args.scenes or k in args.scenes}
+    out = Path(args.out) if args.out else None
+    if out is None:
+        out = Path(tempfile.mkdtemp()) / "compile_times.json" if args.smoke else HERE / "results" / "compile_times.json"
+    rows = {}
+    for name, sets in table.items():
+        with tempfile.TemporaryDirectory(prefix="jaxfsi-xla-") as cache:
+            cold = measure(name, sets, Path(cache), ops=True)
+            warm = measure(name, sets, Path(cache), ops=False)
+        target = TARGETS[name]
+        rows[name] = {
+            "overrides": sets,
+            "cold_compile_s": cold["compile_time_s"],
+            "warm_compile_s": warm["compile_time_s"],
+            "warm_cache": warm["compile_cache"],
+            "backend_compiles": cold["backend_compiles"],
+            "hlo_ops_step_chunk": cold["hlo_ops"],
+            "time_per_step_s": {"cold_process": cold["time_per_step_s"], "warm_process": warm["time_per_step_s"]},
+            "steps": cold["steps"],
+            "target_cold_s": target,
+            "cold_target_met": cold["compile_time_s"] <= target,
+            "warm_target_met": warm["compile_time_s"] <= 2.0,
+        }
+        print(
+            f"{name:24s} cold {cold['compile_time_s']:6.1f} s  warm {warm['compile_time_s']:5.2f} s"
+            f" ({warm['compile_cache']})  hlo ops {cold['hlo_ops']:6d}  step {1e3 * warm['time_per_step_s']:8.3f} ms",
+            flush=True,
+        )
+    import jax
+
+    doc = {
+        "what": "compile time per scene: cold (empty persistent cache, fresh process) and warm (second process)",
+        "machine": f"{os.cpu_count()} CPUs",
+        "jax_version": jax.__version__,
+        "date": time.strftime("%Y-%m-%d"),
+        "scenes": rows,
+    }
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""Compiled once per structure: a second run in the same process that changes only physical
+values (moduli, densities, sound speed, end time) compiles nothing; one that changes the
+structure (a step ratio ``m``) compiles its own chunk. Counted with the backend-compile
+events of :mod:`jax.monitoring` (:class:`jaxfsi.compilation.CompileMeter`). And the
+persistent compilation cache: on by default, off on request, never an error."""
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from jaxfsi.compilation import CompileMeter
+from jaxfsi.hostloop import compiled_length
+from jaxfsi.runner import run_scene
+from jaxfsi.scenes.params import unflatten
+from jaxfsi.scenes.registry import get
+
+#: per scene: a small configuration and a second one that differs in physical values only
+#: (end times chosen so that both runs' chunks round to the same compiled length)
+PAIRS = {
+    "shock-1d": (
+        {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4},
+        {"fluid.particles": 100, "solid.elements": 10, "t_end": 2.1e-4, "solid.E": 3e10, "fluid.rho0": 990.0},
+    ),
+    "still-tank": (
+        {"fluid.dx": 0.05, "t_end": 0.02},
+        {"fluid.dx": 0.05, "t_end": 0.021, "fluid.c0": 25.0, "fluid.rho0": 1010.0},
+    ),
+    "dam-break": (
+        {"fluid.dx": 0.02, "t_end": 0.02},
+        {"fluid.dx": 0.02, "t_end": 0.021, "fluid.rho0": 1010.0, "fluid.g": 9.7},
+    ),
+    "hydrostatic-plate": (
+        {"fluid.dx": 0.1, "t_end": 2e-3, "m": 20},
+        {"fluid.dx": 0.1, "t_end": 2.1e-3, "m": 20, "plate.E": 6e10, "plate.rho": 2600.0},
+    ),
+    "dam-break-elastic-wall": (
+        {"fluid.dx": 0.0058, "t_end": 0.01},
+        {"fluid.dx": 0.0058, "t_end": 0.0105, "obstacle.E": 1.2e6, "obstacle.rho": 2400.0},
+    ),
+}
+
+
+def _run(name, values):
+    scene = get(name)
+    with CompileMeter() as meter:
+        summary = run_scene(name, unflatten(scene.params, values), None, progress=False, plots=False)
+    return summary, meter.stats
+
+
+@pytest.mark.parametrize("name", list(PAIRS))
+def test_second_run_with_other_physical_values_compiles_nothing(name):
+    first, second = PAIRS[name]
+    s1, c1 = _run(name, first)
+    s2, c2 = _run(name, second)
+    assert compiled_length(s1["steps"]) == compiled_length(s2["steps"]) or s1["steps"] > 1000
+    assert c1.backend_compiles >= 1  # the first run compiled (or loaded) its programs
+    assert c2.backend_compiles == 0, f"recompiled: {c2.names}"
+    assert s2["backend_compiles"] == 0
+
+
+def test_a_new_step_ratio_is_a_new_compile_of_the_chunk_only():
+    base = {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4, "scheme": "mgc"}
+    _run("shock-1d", {**base, "m": 2})
+    _, c = _run("shock-1d", {**base, "m": 4, "solid.E": 3e10})
+    # m is static (the micro-step loop's length): the chunk and the start are compiled anew
+    assert 1 <= c.backend_compiles <= 2 and all("_coupled" in n for n in c.names), c.names
+
+
+def _cli(tmp_path, cache, *extra):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["JAXFSI_CACHE_DIR"] = str(cache)
+    out = tmp_path / f"run{len(list(tmp_path.iterdir()))}"
+    cmd = [sys.executable, "-m", "jaxfsi.cli", "run", "shock-1d", "--no-progress", "--no-plots", "--out", str(out)]
+    cmd += ["--set", "fluid.particles=100", "--set", "solid.elements=10", "--set", "t_end=2e-4", *extra]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr
+    return json.loads((out / "summary.json").read_text()), p.stderr
+
+
+def test_persistent_cache_second_process_hits(tmp_path):
+    cache = tmp_path / "xla"
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    a, _ = _cli(runs, cache)
+    b, _ = _cli(runs, cache)
+    assert a["compile_cache"] == "miss" and any(cache.iterdir())
+    assert b["compile_cache"] == "hit"
+    # measured: 6-9 s cold, 0.3-0.6 s from the cache on a 2-core CPU
+    assert b["compile_time_s"] < 0.5 * a["compile_time_s"]
+    assert b["errors"] == a["errors"]  # the results do not depend on the cache
+
+
+def test_cache_off_and_unwritable_cache(tmp_path):
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    off, _ = _cli(runs, "off")
+    assert off["compile_cache"] == "off"
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory")
+    bad, err = _cli(runs, blocker / "xla")
+    assert bad["compile_cache"] == "off"
+    assert err.count("compilation cache off") == 1 and str(blocker) in err
+    assert bad["errors"] == off["errors"]
+    flag, _ = _cli(runs, tmp_path / "unused", "--no-cache")
+    assert flag["compile_cache"] == "off" and not (tmp_path / "unused").exists()
