@@ -3,8 +3,8 @@ the cache of the first), the size of the compiled step chunk (StableHLO ops) and
 stepping time per step.
 
 Each measurement is a fresh process (``--child``), as a user's ``jaxfsi run`` is. The scenes
-run at their default parameters to a short end time (a few chunks: the compile does not
-depend on the end time, jaxfsi.hostloop.compiled_length).
+run at their default parameters to a short end time (the compiled chunk does not depend on
+the end time: jaxfsi.hostloop.CHUNK_ROWS).
 
     python benchmarks/compile_times.py            # all five scenes -> benchmarks/results/compile_times.json
     python benchmarks/compile_times.py --smoke    # shock-1d, tiny, JSON to a temporary directory
@@ -48,23 +48,18 @@ def hlo_ops(name: str, params) -> int:
     import jax.numpy as jnp
 
     from jaxfsi import simulate as sim
-    from jaxfsi.hostloop import compiled_length
-    from jaxfsi.runner import default_chunk
+    from jaxfsi.hostloop import CHUNK_ROWS as rows
     from jaxfsi.scenes.registry import get
 
     scene = get(name)
     built = scene.build(params)
     if scene.kind == "fluid":
         model, cfg, f0 = built
-        steps = scene.steps(params, model)
-        rows = compiled_length(default_chunk(steps, params.snapshots))
         monitor = scene.monitor(params) if scene.monitor else None
         state, _ = sim._flow_start(model, cfg, monitor, f0)
         text = sim._flow_chunk.lower(model, cfg, monitor, state, jnp.int32(1), length=rows).as_text()
     else:
         model, scheme, f0, s0 = built
-        steps = scene.steps(params, scheme)
-        rows = compiled_length(default_chunk(steps, getattr(params, "snapshots", 0)))
         aux, state, _ = sim._coupled_start(model, scheme, f0, s0)
         text = sim._coupled_chunk.lower(model, scheme, aux, state, jnp.int32(1), length=rows).as_text()
     return sum(1 for line in text.splitlines() if " = " in line and not line.lstrip().startswith("//"))

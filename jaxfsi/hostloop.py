@@ -111,11 +111,15 @@ def overflow_error(lists, done: int, length: int, t: float) -> SimulationError |
     return None
 
 
-def compiled_length(chunk: int) -> int:
-    """The row count a chunk of ``chunk`` steps is compiled for: the next power of two (the
-    rows past ``chunk`` are masked), so that runs whose chunks differ by less than 2x (another
-    end time, another step) share one compiled program."""
-    return 1 << max(0, int(chunk) - 1).bit_length()
+#: rows of the compiled chunk: every call runs up to this many steps (the rest masked, about
+#: 1 % of a step's cost per masked row, measured on shock-1d and the dam break). Fixed, so
+#: that the compiled program does not depend on the number of steps, the end time or the
+#: snapshot interval.
+CHUNK_ROWS = 256
+
+
+def _concat(parts: list[dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    return {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}
 
 
 def run_chunks(
@@ -123,22 +127,24 @@ def run_chunks(
     steps: int,
     *,
     chunk: int | None = None,
+    rows: int = CHUNK_ROWS,
     on_chunk: Callable[[dict[str, np.ndarray], object], None] | None = None,
     progress: bool = True,
     label: str = "run",
 ) -> LoopResult:
-    """Run ``steps`` steps of ``program`` in chunks of ``chunk`` (default: all at once).
+    """Run ``steps`` steps of ``program`` in chunks of ``chunk`` steps (default: all at once).
 
-    One compiled chunk length, :func:`compiled_length` of ``chunk``, serves the whole run
-    (the rows past each chunk's steps are masked).
-    ``on_chunk(records, state)`` gets the initial record first, then every kept chunk's
-    records and the state after it (and, before an error is raised, the valid rows of the
-    failing chunk with the state before it).
+    A chunk is what ``on_chunk`` sees (e.g. one snapshot each); it runs as calls of the one
+    compiled program of ``rows`` rows, each checked for list overflow, NaN and blow-up.
+    ``on_chunk(records, state)`` gets the initial record first, then every chunk's records
+    and the state after it (and, before an error is raised, the valid rows of the failing
+    chunk with the state at its start).
     """
     if steps < 1:
         raise ValueError(f"steps must be >= 1 (got {steps})")
+    if rows < 1:
+        raise ValueError(f"rows must be >= 1 (got {rows})")
     chunk = max(1, min(chunk or steps, steps))
-    rows = compiled_length(chunk)
     with CompileMeter() as meter:
         state, rec0 = program.start()
         if on_chunk:
@@ -149,45 +155,50 @@ def run_chunks(
         bar = Progress(steps, label=label, enabled=progress)
         try:
             while done < steps:
-                length = min(chunk, steps - done)
-                c0, t0 = meter.snapshot().seconds, time.perf_counter()
-                new, rec = program.chunk(program.cleared(state), length, rows)
-                lists = program.lists(new)
-                if lists is not None and bool(lists.overflow):
-                    err = overflow_error(lists, done, length, float(np.asarray(state.t)))
-                    if err is not None:
-                        raise err
-                    state = program.regrow(state, lists)
-                    reallocs += 1
-                    rerun += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
-                    continue
-                recs = {k: v[:length] for k, v in program.flatten(rec).items()}
-                wall += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
-                bad = program.first_failure(recs)
-                if bad is not None:
-                    if on_chunk and bad.row > 0:
-                        on_chunk({k: v[: bad.row] for k, v in recs.items()}, state)
-                    step = done + bad.row + 1
-                    t_last = float(recs["t"][bad.row - 1]) if bad.row > 0 else float(np.asarray(state.t))
-                    raise SimulationError(
-                        f"{bad.kind} at step {step} in the {bad.where} (last good time t = {t_last:.6g} s)",
-                        step,
-                        bad.where,
-                        t_last,
-                    )
-                if lists is not None:
-                    builds += int(lists.builds)
-                program.accepted(recs)
-                state = new
+                length, start, got, k = min(chunk, steps - done), state, [], 0
+                while k < length:
+                    n = min(rows, length - k)
+                    c0, t0 = meter.snapshot().seconds, time.perf_counter()
+                    new, rec = program.chunk(program.cleared(state), n, rows)
+                    lists = program.lists(new)
+                    if lists is not None and bool(lists.overflow):
+                        err = overflow_error(lists, done + k, n, float(np.asarray(state.t)))
+                        if err is not None:
+                            raise err
+                        state = program.regrow(state, lists)
+                        reallocs += 1
+                        rerun += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
+                        continue
+                    recs = {key: v[:n] for key, v in program.flatten(rec).items()}
+                    wall += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
+                    bad = program.first_failure(recs)
+                    if bad is not None:
+                        valid = _concat([*got, {key: v[: bad.row] for key, v in recs.items()}])
+                        if on_chunk and valid["t"].shape[0] > 0:
+                            on_chunk(valid, start)
+                        step = done + k + bad.row + 1
+                        t_last = float(valid["t"][-1]) if valid["t"].shape[0] else float(np.asarray(state.t))
+                        raise SimulationError(
+                            f"{bad.kind} at step {step} in the {bad.where} (last good time t = {t_last:.6g} s)",
+                            step,
+                            bad.where,
+                            t_last,
+                        )
+                    if lists is not None:
+                        builds += int(lists.builds)
+                    program.accepted(recs)
+                    state, k = new, k + n
+                    got.append(recs)
+                    bar.update(done + k, f"t = {float(recs['t'][-1]):.4g} s")
+                recs = _concat(got)
                 done += length
                 parts.append(recs)
                 if on_chunk:
                     on_chunk(recs, state)
-                bar.update(done, f"t = {float(recs['t'][-1]):.4g} s")
         finally:
             bar.close()
     stats = meter.stats
-    records = {k: np.concatenate([p[k] for p in parts], axis=0) for k in rec0}
+    records = _concat(parts)
     return LoopResult(
         records=records,
         state=state,

@@ -1,6 +1,6 @@
 """The compiled chunk of a host loop: a ``lax.scan`` whose last rows may be skipped, so that
 one compiled chunk length serves a run whose last chunk is shorter (used by
-:func:`jaxfsi.simulate.simulate` and :func:`jaxfsi.fluid.flow.simulate`)."""
+:func:`jaxfsi.hostloop.run_chunks`)."""
 
 from __future__ import annotations
 

@@ -27,7 +27,7 @@ from .coupling.system import CoupledModel, CoupledState, StepRecord
 from .errors import SimulationError
 from .fluid import flow, verlet
 from .fluid.state import FluidState
-from .hostloop import ChunkProgram, Failure, run_chunks
+from .hostloop import CHUNK_ROWS, ChunkProgram, Failure, run_chunks
 from .scan import masked_scan
 
 __all__ = ["RunOutput", "FlowOutput", "SimulationError", "simulate", "simulate_flow", "records_to_numpy"]
@@ -192,12 +192,14 @@ def simulate(
     steps: int,
     *,
     chunk: int | None = None,
+    rows: int = CHUNK_ROWS,
     on_chunk=None,
     progress: bool = True,
     label: str = "run",
     blow_up: float = 100.0,
 ) -> RunOutput:
-    """Run ``steps`` macro steps of ``scheme`` from the initial fluid and solid states.
+    """Run ``steps`` macro steps of ``scheme`` from the initial fluid and solid states, in
+    chunks of ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
 
     ``on_chunk(records, state)`` is called with the initial record first, then after every
     chunk with that chunk's valid records (before any error is raised), e.g. to write them.
@@ -205,7 +207,7 @@ def simulate(
     :class:`SimulationError` naming the step and the subdomain.
     """
     program = CoupledProgram(model, scheme, fluid0, solid0, blow_up)
-    out = run_chunks(program, steps, chunk=chunk, on_chunk=on_chunk, progress=progress, label=label)
+    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label)
     return RunOutput(
         records=out.records,
         state=out.state,
@@ -289,13 +291,15 @@ def simulate_flow(
     steps: int,
     *,
     chunk: int = 200,
+    rows: int = CHUNK_ROWS,
     monitor=None,
     on_chunk=None,
     progress: bool = True,
     label: str = "fluid",
     blow_up: float = 100.0,
 ) -> FlowOutput:
-    """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``.
+    """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``, in chunks of
+    ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
 
     ``monitor(model, fluid) -> {name: scalar}`` adds scene series to the records (a pytree:
     an equinox module whose fields are traced, so a scene's monitor with other values does
@@ -304,7 +308,7 @@ def simulate_flow(
     :class:`SimulationError` naming the step.
     """
     program = FlowProgram(model, cfg, fluid0, monitor, blow_up)
-    out = run_chunks(program, steps, chunk=chunk, on_chunk=on_chunk, progress=progress, label=label)
+    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label)
     return FlowOutput(
         records=out.records,
         state=out.state,

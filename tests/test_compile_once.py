@@ -12,13 +12,12 @@ import sys
 import pytest
 
 from jaxfsi.compilation import CompileMeter
-from jaxfsi.hostloop import compiled_length
 from jaxfsi.runner import run_scene
 from jaxfsi.scenes.params import unflatten
 from jaxfsi.scenes.registry import get
 
-#: per scene: a small configuration and a second one that differs in physical values only
-#: (end times chosen so that both runs' chunks round to the same compiled length)
+#: per scene: a small configuration and a second one that differs in physical values and in
+#: its end time only
 PAIRS = {
     "shock-1d": (
         {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4},
@@ -34,7 +33,7 @@ PAIRS = {
     ),
     "hydrostatic-plate": (
         {"fluid.dx": 0.1, "t_end": 2e-3, "m": 20},
-        {"fluid.dx": 0.1, "t_end": 2.1e-3, "m": 20, "plate.E": 6e10, "plate.rho": 2600.0},
+        {"fluid.dx": 0.1, "t_end": 2.4e-3, "m": 20, "plate.E": 6e10, "plate.rho": 2600.0},
     ),
     "dam-break-elastic-wall": (
         {"fluid.dx": 0.0058, "t_end": 0.01},
@@ -55,7 +54,7 @@ def test_second_run_with_other_physical_values_compiles_nothing(name):
     first, second = PAIRS[name]
     s1, c1 = _run(name, first)
     s2, c2 = _run(name, second)
-    assert compiled_length(s1["steps"]) == compiled_length(s2["steps"]) or s1["steps"] > 1000
+    assert s2["steps"] != s1["steps"]  # another end time and step: the same programs
     assert c1.backend_compiles >= 1  # the first run compiled (or loaded) its programs
     assert c2.backend_compiles == 0, f"recompiled: {c2.names}"
     assert s2["backend_compiles"] == 0
