@@ -11,6 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jax import Array
 
+from . import padding
 from . import rates as fr
 from .model import SPHALE
 from .neighbours import Neighbours
@@ -91,6 +92,11 @@ def stage_rates(
 def rk2_step(
     model: SPHALE, nbr: Neighbours, walls: FluidWalls, state: FluidState, dt, slots: FacetSlots | None = None
 ) -> FluidState:
-    """One RK2 mid-point step ``Y^{n+1} = Y^n + dt F(Y^n + dt/2 F(Y^n))`` with own walls only."""
+    """One RK2 mid-point step ``Y^{n+1} = Y^n + dt F(Y^n + dt/2 F(Y^n))`` with own walls only.
+
+    Lists built with padding (``nbr`` wider than ``state``) run the step on the padded state
+    and return the real particles only (:mod:`jaxfsi.fluid.padding`)."""
+    n = state.x.shape[0]
+    state = padding.pad_state(state, padding.width(nbr))
     half = fr.advance(state, stage_rates(model, nbr, walls, state, slots)[0], 0.5 * dt)
-    return fr.advance(state, stage_rates(model, nbr, walls, half, slots)[0], dt)
+    return padding.trim_state(fr.advance(state, stage_rates(model, nbr, walls, half, slots)[0], dt), n)

@@ -81,8 +81,11 @@ def _over_slots(nbr: Neighbours, body, init):
 
 
 def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> ParticleFields:
-    """First pass of a stage: EOS, SPH gradients of ``p`` and ``v`` and the kernel deficit."""
-    rho = state.rho
+    """First pass of a stage: EOS, SPH gradients of ``p`` and ``v`` and the kernel deficit.
+
+    A zero-volume entry (inert padding, :mod:`jaxfsi.fluid.padding`) gets the reference
+    density, so that its pressure and impedance, and every pair term it meets, stay finite."""
+    rho = jnp.where(state.omega > 0.0, state.rho, model.eos.rho0)
     p = model.eos.pressure(rho)
     z = rho * model.eos.sound_speed(rho)
     n, d = state.x.shape
@@ -294,7 +297,7 @@ def advance(state: FluidState, r: Rates, dt) -> FluidState:
     mv = state.mass[:, None] * state.v + dt * r.mv
     return FluidState(
         x=state.x + dt * r.x,
-        v=mv / mass[:, None],
+        v=mv / jnp.where(mass > 0.0, mass, 1.0)[:, None],  # zero-mass padding keeps v = 0
         omega=state.omega + dt * r.omega,
         mass=mass,
         wall_x=state.wall_x + dt * r.wall_x,

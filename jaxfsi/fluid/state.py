@@ -22,8 +22,9 @@ class FluidState(eqx.Module):
 
     @property
     def rho(self) -> Array:
-        """Density ``m/omega`` (kg/m^3), shape (N,)."""
-        return self.mass / self.omega
+        """Density ``m/omega`` (kg/m^3), shape (N,); 0 for a zero-volume entry (the inert
+        padding of :mod:`jaxfsi.fluid.padding`), so that it stays finite."""
+        return self.mass / jnp.where(self.omega > 0.0, self.omega, 1.0)
 
 
 class WallFacets(eqx.Module):

@@ -21,7 +21,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
-from . import cells
+from . import cells, padding
 from .neighbours import Neighbours
 from .walls import FacetSlots, compact_rows
 
@@ -39,6 +39,9 @@ class SearchConfig(eqx.Module):
         facet_capacity: facet slots per particle.
         facet_cell_capacity: facet centres per cell.
         row_capacity: particles that may see a facet at once (the wall rows).
+        pad_multiple: the particle-pair lists get ``padded_size(N, pad_multiple)`` columns,
+            the extra ones inert (:mod:`jaxfsi.fluid.padding`; 1: no padding). The 2-D fluid
+            scenes use :data:`~jaxfsi.fluid.padding.PAD_MULTIPLE`.
     """
 
     grid: cells.CellGrid
@@ -49,10 +52,13 @@ class SearchConfig(eqx.Module):
     facet_capacity: int = eqx.field(static=True)
     facet_cell_capacity: int = eqx.field(static=True)
     row_capacity: int = eqx.field(static=True, default=0)
+    pad_multiple: int = eqx.field(static=True, default=1)
 
     def __check_init__(self):
         if self.row_capacity < 1:
             raise ValueError(f"row_capacity must be >= 1 (got {self.row_capacity})")
+        if self.pad_multiple < 1:
+            raise ValueError(f"pad_multiple must be >= 1 (got {self.pad_multiple})")
 
     @property
     def capacities(self) -> tuple[int, int, int, int, int]:
@@ -86,8 +92,8 @@ class SearchConfig(eqx.Module):
 class NeighbourLists(eqx.Module):
     """Both lists, the positions they were built at, and the status flags (read on the host)."""
 
-    pairs: Neighbours  # (S, N)
-    facets: FacetSlots  # (S_w, N)
+    pairs: Neighbours  # (S, N_p): N_p = N padded to cfg.pad_multiple (jaxfsi.fluid.padding)
+    facets: FacetSlots  # (S_w, R) on the R wall rows
     x_ref: Array  # (N, d) positions at the last build, m
     facet_ref: Array  # (K, d) facet centres at the last build, m (they move when a solid carries them)
     overflow: Array  # bool (): set if any build since the chunk start overflowed
@@ -103,7 +109,8 @@ class NeighbourLists(eqx.Module):
 
 @jax.jit
 def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
-    """Fresh lists for particles ``x`` (N, d) and facet centres ``facet_x`` (K, d).
+    """Fresh lists for particles ``x`` (N, d) and facet centres ``facet_x`` (K, d); the pair
+    lists have ``padded_size(N, cfg.pad_multiple)`` columns.
 
     Compiled (one program per configuration and shapes), so a call from the host costs one
     compilation instead of the op-by-op dispatch of the cell-list build (measured: 21.9 s
@@ -114,7 +121,7 @@ def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
     slots, rows = compact_rows(pf.neighbours.idx, pf.neighbours.mask, cfg.row_capacity)
     bad = pp.overflow | pf.overflow | (rows > cfg.row_capacity)
     return NeighbourLists(
-        pairs=pp.neighbours,
+        pairs=padding.pad_neighbours(pp.neighbours, padding.padded_size(x.shape[0], cfg.pad_multiple)),
         facets=slots,
         x_ref=x,
         facet_ref=facet_x,
