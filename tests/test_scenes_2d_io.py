@@ -87,11 +87,18 @@ def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
     assert (out / "run.gif").read_bytes()[:6] in (b"GIF89a", b"GIF87a")
     summary = json.loads((out / "summary.json").read_text())
     assert summary["scene"] == scene and summary["precision"] == precision and summary["dtype"] == precision
-    for key in ("particles", "steps", "dt", "wall_time_s", "compile_time_s", "particle_steps_per_s", "errors"):
-        assert key in summary, key
-    assert summary["neighbours"]["builds"] >= 1 and summary["neighbours"]["reallocations"] >= 0
+    assert summary["particles"] > 0 and summary["steps"] > 0 and summary["dt"] > 0
+    assert summary["wall_time_s"] > 0 and summary["compile_time_s"] > 0
+    rate = summary["particles"] * summary["steps"] / summary["wall_time_s"]
+    assert summary["particle_steps_per_s"] == pytest.approx(rate, rel=1e-9)
+    # measured: one build (the Verlet skin covers these few steps), no reallocation (the
+    # initial capacities hold)
+    assert summary["neighbours"]["builds"] >= 1 and summary["neighbours"]["reallocations"] == 0
     assert summary["neighbours"]["capacity"] > 0
-    assert set(summary["energy"]) >= {"initial_J", "final_J", "final_relative_change", "max_relative_increase"}
+    en = summary["energy"]
+    assert en["final_relative_change"] == pytest.approx((en["final_J"] - en["initial_J"]) / abs(en["initial_J"]))
+    assert en["final_J"] < en["initial_J"]  # the Riemann fluxes dissipate (measured -4.0e-6, -2.3e-4)
+    assert en["max_relative_increase"] < 1e-6  # measured 0 for both scenes
     attrs = _attrs(out / "run.h5")
     assert attrs["scene"] == scene and attrs["precision"] == precision and attrs["fluid.dx"] == 0.02
     assert attrs["steps"] == summary["steps"] and attrs["dt"] == summary["dt"]
@@ -122,14 +129,16 @@ def test_cli_still_tank_float64(runs):
     out, rc, stdout, stderr = runs["still-tank"]
     s = _check_common(out, rc, stdout, stderr, "still-tank", "float64", ("bottom_pressure", "surface_height"))
     assert s["errors"]["particles_outside"] == 0
-    assert s["errors"]["pressure_error_max_away_from_walls"] < 0.05
-    assert s["errors"]["max_speed_over_sqrt_gH"] < 0.05
+    assert s["errors"]["pressure_error_max_away_from_walls"] < 0.015  # measured 0.0066
+    assert s["errors"]["max_speed_over_sqrt_gH"] < 0.012  # measured 0.0050
 
 
 def test_cli_dam_break_float32(runs):
     out, rc, stdout, stderr = runs["dam-break"]
     s = _check_common(out, rc, stdout, stderr, "dam-break", "float32", ("front_position", "water_height_at_wall"))
-    assert set(s["errors"]) >= {"front_error_max_T_le_3", "front_points_compared"}
+    # 5 ms is before Martin & Moyce's first point (T = 0.83, 72 ms): nothing to compare, and
+    # the errors say so (null, not a number)
+    assert s["errors"]["front_points_compared"] == 0 and s["errors"]["front_error_max_T_le_3"] is None
     with h5py.File(out / "run.h5", "r") as f:
         front = f["series/front_position"][:]
         assert np.all(np.diff(front) >= -1e-6) and front[0] > 0.1  # the front only advances
