@@ -210,8 +210,9 @@ def centreline_length(mesh, x):
 
 def test_svk_large_deflection_matches_the_elastica_and_keeps_its_length():
     """Plate-section cantilever (L/t = 20), dead tip load P L^2/(E'I) = 2: tip displacements
-    within 1 % of the elastica (0.1606 L, 0.4935 L), centreline length kept to 1e-3 (it
-    stretches 7.5e-5 under the axial part of the load); small strain stretches it 23 %."""
+    within 5e-5 and 3e-4 of the elastica (0.1606 L, 0.4935 L; measured 1.7e-5 and 1.0e-4),
+    centreline length kept to 2e-4 (it stretches 7.5e-5 under the axial part of the load);
+    small strain stretches it 23 %."""
     EI, _, _, _ = beam(PLATE)
     P = 2.0 * EI / PLATE["L"] ** 2
     mesh, svk = beam_along_x(PLATE, material=so.SaintVenantKirchhoff)
@@ -220,9 +221,9 @@ def test_svk_large_deflection_matches_the_elastica_and_keeps_its_length():
     tip = node(mesh, "right", "mid_height")
     du, dw = elastica_tip(2.0)
     assert (du, dw) == pytest.approx((0.16064, 0.49346), abs=5e-5)
-    assert -float(u[tip, 0]) == pytest.approx(du, rel=0.01)  # measured 1.7e-5
-    assert -float(u[tip, 1]) == pytest.approx(dw, rel=0.01)  # measured 1.0e-4
-    assert centreline_length(mesh, np.asarray(svk.X + u)) == pytest.approx(1.0, abs=1e-3)  # measured 7.5e-5
+    assert -float(u[tip, 0]) == pytest.approx(du, rel=5e-5)  # measured 1.71e-5
+    assert -float(u[tip, 1]) == pytest.approx(dw, rel=3e-4)  # measured 1.01e-4
+    assert centreline_length(mesh, np.asarray(svk.X + u)) == pytest.approx(1.0, abs=2e-4)  # measured 7.5e-5
     _, lin = beam_along_x(PLATE)
     u_lin = so.solve_static(lin, mesh.free("left"), f)
     assert centreline_length(mesh, np.asarray(lin.X + u_lin)) > 1.2
@@ -305,16 +306,16 @@ def obstacle_vibration():
 
 
 def test_free_vibration_cantilever_obstacle(obstacle_vibration):
-    """Clamped-free obstacle (L/t = 6.7): first frequency within 2 % of Timoshenko's
-    (37.51 rad/s; Euler-Bernoulli 38.06 would be 1.5 % off)."""
+    """Clamped-free obstacle (L/t = 6.7): first frequency within 5e-4 of Timoshenko's
+    (37.51 rad/s; measured -1.7e-4; Euler-Bernoulli 38.06 would be 1.5 % off)."""
     y, _, _, dt, omega = obstacle_vibration
     measured = 2 * np.pi / period(y, dt)
-    assert measured / omega == pytest.approx(1.0, abs=0.02)  # measured -1.7e-4
-    assert measured / omega == pytest.approx(1.0, abs=0.005)
+    assert measured / omega == pytest.approx(1.0, abs=5e-4)  # measured -1.7e-4
 
 
 def test_free_vibration_clamped_plate():
-    """Clamped-clamped plate (40 x 2 Q9): first frequency within 2 % of Timoshenko's."""
+    """Clamped-clamped plate (40 x 2 Q9): first frequency within 1.2 % of Timoshenko's
+    (measured +0.44 %)."""
     p = PLATE
     mesh, c = beam_along_x(p)
     model = so.SolidModel(mesh=c, free=mesh.free("left", "right"), f_body=jnp.zeros_like(c.X))
@@ -324,7 +325,7 @@ def test_free_vibration_clamped_plate():
     steps = int(2.2 * 2 * np.pi / omega / dt)
     y, _ = newmark_run(model, start(model, u0), dt, steps, (mesh.nodes("centre")[0], 1))
     measured = 2 * np.pi / period(np.asarray(y), dt)
-    assert measured / omega == pytest.approx(1.0, abs=0.02)  # measured +0.44 % (1691 vs 1684 rad/s)
+    assert measured / omega == pytest.approx(1.0, abs=0.012)  # measured +0.44 % (1691 vs 1684 rad/s)
 
 
 def test_newmark_conserves_its_algorithmic_energy(obstacle_vibration):
