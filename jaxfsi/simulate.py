@@ -79,6 +79,12 @@ def _flow_lists(cfg, x, facet_x):
     return verlet.build(cfg, x, facet_x)
 
 
+def _status(lists: verlet.NeighbourLists) -> verlet.NeighbourLists:
+    """The lists' status flags and counts on the host; the buffers themselves stay on the
+    device (``None`` here)."""
+    return jax.device_get(dataclasses.replace(lists, pairs=None, facets=None, x_ref=None, facet_ref=None))
+
+
 def _clear(state):
     return eqx.tree_at(lambda s: s.lists, state, verlet.clear_flags(state.lists))
 
@@ -160,7 +166,7 @@ class CoupledProgram(ChunkProgram):
         self.scale += float(np.nansum(np.abs(recs["work_walls"])))
 
     def lists(self, state):
-        return None if state.lists is None else jax.device_get(state.lists)
+        return None if state.lists is None else _status(state.lists)
 
     def cleared(self, state):
         return state if state.lists is None else _clear(state)
@@ -259,7 +265,7 @@ class FlowProgram(ChunkProgram):
         return Failure(int(np.flatnonzero(bad)[0]), "non-finite values or energy blow-up", "fluid")
 
     def lists(self, state):
-        return jax.device_get(state.lists)
+        return _status(state.lists)
 
     def cleared(self, state):
         return _clear(state)

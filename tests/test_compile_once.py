@@ -23,21 +23,23 @@ PAIRS = {
         {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4},
         {"fluid.particles": 100, "solid.elements": 10, "t_end": 2.1e-4, "solid.E": 3e10, "fluid.rho0": 990.0},
     ),
+    # the 2-D sizes are those of the scenes' I/O tests (test_scenes_2d_io, test_coupled_2d_io,
+    # test_dam_break_elastic_wall), whose programs the session's persistent cache may hold
     "still-tank": (
-        {"fluid.dx": 0.05, "t_end": 0.02},
-        {"fluid.dx": 0.05, "t_end": 0.021, "fluid.c0": 25.0, "fluid.rho0": 1010.0},
+        {"fluid.dx": 0.02, "t_end": 0.0044, "precision": "float64"},
+        {"fluid.dx": 0.02, "t_end": 0.006, "precision": "float64", "fluid.c0": 25.0, "fluid.rho0": 1010.0},
     ),
     "dam-break": (
-        {"fluid.dx": 0.02, "t_end": 0.02},
-        {"fluid.dx": 0.02, "t_end": 0.021, "fluid.rho0": 1010.0, "fluid.g": 9.7},
+        {"fluid.dx": 0.02, "t_end": 0.005, "precision": "float32"},
+        {"fluid.dx": 0.02, "t_end": 0.006, "precision": "float32", "fluid.rho0": 1010.0, "fluid.g": 9.7},
     ),
     "hydrostatic-plate": (
-        {"fluid.dx": 0.1, "t_end": 2e-3, "m": 20},
-        {"fluid.dx": 0.1, "t_end": 2.4e-3, "m": 20, "plate.E": 6e10, "plate.rho": 2600.0},
+        {"fluid.dx": 0.1, "t_end": 0.006},
+        {"fluid.dx": 0.1, "t_end": 0.007, "fluid.rho0": 1010.0, "fluid.g": 9.7},
     ),
     "dam-break-elastic-wall": (
-        {"fluid.dx": 0.0058, "t_end": 0.01},
-        {"fluid.dx": 0.0058, "t_end": 0.0105, "obstacle.E": 1.2e6, "obstacle.rho": 2400.0},
+        {"fluid.dx": 0.005, "t_end": 0.01, "precision": "float64"},
+        {"fluid.dx": 0.005, "t_end": 0.012, "precision": "float64", "fluid.rho0": 1010.0, "fluid.g": 9.7},
     ),
 }
 
@@ -54,6 +56,7 @@ def test_second_run_with_other_physical_values_compiles_nothing(name):
     first, second = PAIRS[name]
     s1, c1 = _run(name, first)
     s2, c2 = _run(name, second)
+    assert s2.get("m") == s1.get("m")  # the structure is the same (m from the limits included)
     assert s2["steps"] != s1["steps"]  # another end time and step: the same programs
     assert c1.backend_compiles >= 1  # the first run compiled (or loaded) its programs
     assert c2.backend_compiles == 0, f"recompiled: {c2.names}"
