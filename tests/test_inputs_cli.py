@@ -132,3 +132,18 @@ def test_float64_needs_x64_is_a_clear_error():
 
     with jax.enable_x64(False), pytest.raises(ValueError, match="jax_enable_x64"):
         sc.validate(dataclasses.replace(sc.Shock1DParams()))
+
+
+def test_one_scheme_kind_and_each_scene_names_its_schemes():
+    """One SchemeKind for every scene; a 2-D scene refuses a scheme it does not support,
+    from the command line and from Python, naming the ones it does."""
+    from jaxfsi.scenes import dam_break_elastic_wall as dbw
+    from jaxfsi.scenes import hydrostatic_plate as hp
+    from jaxfsi.scenes.params import SchemeKind
+
+    assert sc.SchemeKind is hp.SchemeKind is dbw.SchemeKind is SchemeKind
+    with pytest.raises(ValueError, match="scheme must be one of same-step, mgc, gc"):
+        apply_overrides(hp.HydrostaticPlateParams(), ["scheme=fluid-gc"])
+    with pytest.raises(ValueError, match="scheme must be one of same-step, gc, mgc"):
+        dbw.validate(dbw.DamBreakElasticWallParams(scheme=SchemeKind.FLUID_SUBCYCLE))
+    assert apply_overrides(sc.Shock1DParams(), ["scheme=fluid-gc"]).scheme is SchemeKind.FLUID_GC

@@ -49,7 +49,7 @@ from ..fluid.cells import make_grid
 from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets
 from ..reference import elastic_wall
 from . import hydrostatic_plate
-from .params import Precision, check_run_options, group, param, require_positive
+from .params import Precision, SchemeKind, check_run_options, group, param, require_choice, require_positive
 from .steps import solid_finer_steps
 from .tank_2d import (
     FLUID_CFL_LIMIT,
@@ -65,10 +65,8 @@ from .tank_2d import (
 NAME = "dam-break-elastic-wall"
 
 
-class SchemeKind(enum.Enum):
-    SAME_STEP = "same-step"
-    GC = "gc"
-    MGC = "mgc"
+#: the coupling schemes of this scene (solid finer or same-step)
+SCHEMES = (SchemeKind.SAME_STEP, SchemeKind.GC, SchemeKind.MGC)
 
 
 class MaterialKind(enum.Enum):
@@ -101,7 +99,7 @@ class DamBreakElasticWallParams:
     t_end: float = param(0.4, "s", "end time (the published curves run to 0.6 s)")
     dt_f: float | None = param(None, "s", "fluid time step (auto: from the stability limits)")
     dt_s: float | None = param(None, "s", "solid time step (auto: from the stability limits)")
-    scheme: SchemeKind = param(SchemeKind.GC, "-", "coupling scheme (wrapped to follow the motion)")
+    scheme: SchemeKind = param(SchemeKind.GC, "-", "coupling scheme (wrapped to follow the motion)", choices=SCHEMES)
     m: int | None = param(
         None, "-", "step ratio dt_f/dt_s (gc, mgc); auto: the smallest both limits allow (the seed's is 10)"
     )
@@ -150,6 +148,7 @@ def validate(p: DamBreakElasticWallParams) -> None:
         )
     if not p.envelope_widening >= 0.0:
         raise ValueError(f"envelope_widening must be >= 0 (got {p.envelope_widening})")
+    require_choice("scheme", p.scheme, p)
     check_run_options(p)
     time_steps(p)
 

@@ -14,9 +14,11 @@ import typing
 from typing import Any
 
 
-def param(default, unit: str = "-", doc: str = "", **kw):
-    """A dataclass field with a unit and a one-line description."""
-    return dataclasses.field(default=default, metadata={"unit": unit, "doc": doc}, **kw)
+def param(default, unit: str = "-", doc: str = "", choices: tuple | None = None, **kw):
+    """A dataclass field with a unit and a one-line description; ``choices`` restricts an
+    enum field to some of its members (a scene that supports only some schemes)."""
+    meta = {"unit": unit, "doc": doc} | ({"choices": tuple(choices)} if choices is not None else {})
+    return dataclasses.field(default=default, metadata=meta, **kw)
 
 
 def group(factory):
@@ -29,37 +31,72 @@ class Precision(enum.Enum):
     FLOAT32 = "float32"
 
 
-def check_run_options(p) -> None:
-    """The run-level checks of a 2-D scene: ``snapshots >= 0`` and float64 only with
-    ``jax_enable_x64`` (``ValueError`` naming the parameter)."""
+class SchemeKind(enum.Enum):
+    """The coupling schemes (:mod:`jaxfsi.coupling.schemes`); a scene's ``scheme`` field
+    names the ones it supports (``param(..., choices=...)``)."""
+
+    SAME_STEP = "same-step"
+    MGC = "mgc"
+    GC = "gc"
+    GC_INTERPOLATED = "gc-interpolated"
+    FLUID_SUBCYCLE = "fluid-subcycle"
+    FLUID_GC = "fluid-gc"
+
+
+def require_x64(precision: Precision) -> None:
+    """float64 only with ``jax_enable_x64`` (``ValueError`` naming both): the one precision
+    check of every scene."""
     import jax
 
-    if p.snapshots < 0:
-        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
-    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
+    if precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
         raise ValueError(
             "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
             "jax.config.update('jax_enable_x64', True) first)"
         )
 
 
+def dtype_of(precision: Precision):
+    """The array dtype of a run (after :func:`require_x64`)."""
+    import jax.numpy as jnp
+
+    require_x64(precision)
+    return jnp.float64 if precision is Precision.FLOAT64 else jnp.float32
+
+
+def require_choice(name: str, value: enum.Enum, params) -> None:
+    """``value`` of the field ``name`` of ``params`` is one of its ``choices`` (if it has)."""
+    choices = {f.name: f for f in dataclasses.fields(params)}[name].metadata.get("choices")
+    if choices is not None and value not in choices:
+        allowed = ", ".join(c.value for c in choices)
+        raise ValueError(f"{name} must be one of {allowed} (got {value.value!r})")
+
+
+def check_run_options(p) -> None:
+    """The run-level checks of a 2-D scene: ``snapshots >= 0`` and float64 only with
+    ``jax_enable_x64`` (``ValueError`` naming the parameter)."""
+    if p.snapshots < 0:
+        raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
+    require_x64(p.precision)
+
+
 def _hints(cls) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _convert(text: str, tp, name: str):
+def _convert(text: str, tp, name: str, choices: tuple | None = None):
     origin = typing.get_origin(tp)
     args = typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
         inner = [a for a in args if a is not type(None)]
         if type(None) in args and text.strip().lower() in ("auto", "none"):
             return None
-        return _convert(text, inner[0], name)
+        return _convert(text, inner[0], name, choices)
     if isinstance(tp, type) and issubclass(tp, enum.Enum):
-        for member in tp:
+        members = choices if choices is not None else tuple(tp)
+        for member in members:
             if member.value == text:
                 return member
-        allowed = ", ".join(m.value for m in tp)
+        allowed = ", ".join(m.value for m in members)
         raise ValueError(f"{name} must be one of {allowed} (got {text!r})")
     if tp is bool:
         low = text.strip().lower()
@@ -97,7 +134,8 @@ def override(params, name: str, text: str):
         return dataclasses.replace(params, **{head: override(getattr(params, head), rest, text)})
     if rest:
         raise ValueError(f"unknown parameter {name!r}")
-    return dataclasses.replace(params, **{head: _convert(text, _hints(type(params))[head], name)})
+    value = _convert(text, _hints(type(params))[head], name, f.metadata.get("choices"))
+    return dataclasses.replace(params, **{head: value})
 
 
 def _first(obj) -> str:
@@ -123,8 +161,8 @@ def describe(params, prefix: str = "") -> list[tuple[str, str, str, str]]:
             rows += describe(value, prefix + f.name + ".")
             continue
         if isinstance(value, enum.Enum):
-            hint = _hints(type(params))[f.name]
-            choices = "|".join(m.value for m in hint)
+            members = f.metadata.get("choices") or tuple(_hints(type(params))[f.name])
+            choices = "|".join(m.value for m in members)
             shown, doc = value.value, f"{f.metadata.get('doc', '')} ({choices})"
         else:
             shown = "auto" if value is None else repr(value)

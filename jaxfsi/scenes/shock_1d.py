@@ -33,7 +33,7 @@ from ..coupling import (
 )
 from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
-from .params import Precision, group, param, require_positive
+from .params import Precision, SchemeKind, group, param, require_positive, require_x64
 
 NAME = "shock-1d"
 
@@ -55,15 +55,6 @@ class ReconstructionKind(enum.Enum):
 class WallWeightKind(enum.Enum):
     LATTICE = "lattice"
     KERNEL = "kernel"
-
-
-class SchemeKind(enum.Enum):
-    SAME_STEP = "same-step"
-    MGC = "mgc"
-    GC = "gc"
-    GC_INTERPOLATED = "gc-interpolated"
-    FLUID_SUBCYCLE = "fluid-subcycle"
-    FLUID_GC = "fluid-gc"
 
 
 #: schemes whose solid is the finer side (dt_f = m dt_s)
@@ -247,11 +238,7 @@ def validate(p: Shock1DParams) -> None:
         raise ValueError(f"snapshots must be >= 0 (got {p.snapshots})")
     if ld.kind is LoadKind.UNIFORM and f.eos is EOSKind.TAIT and ld.p0 < 0:
         raise ValueError("load.p0 must be >= 0 with the Tait EOS")
-    if p.precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-        raise ValueError(
-            "precision=float64 needs jax_enable_x64 (the CLI sets it; in Python call "
-            "jax.config.update('jax_enable_x64', True) first)"
-        )
+    require_x64(p.precision)
     time_steps(p)
 
 

@@ -11,12 +11,11 @@ import dataclasses
 import enum
 import math
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
 from ..fluid import correction as fc
-from ..fluid import flow, padding, verlet
+from ..fluid import flow, verlet
 from ..fluid.boundary import FluidWalls
 from ..fluid.cells import make_grid
 from ..fluid.eos import TaitEOS
@@ -24,7 +23,7 @@ from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, 
 from ..fluid.kernel import WendlandC2, lattice_beta
 from ..fluid.model import SPHALE
 from ..fluid.reconstruction import MUSCL, FirstOrder
-from .params import Precision, group, param, require_positive
+from .params import Precision, dtype_of, group, param, require_positive
 
 #: largest allowed CFL number of the fluid step, in units of h/(c0 + v_max) (docs/theory.md §1.6)
 FLUID_CFL_LIMIT = 1.0
@@ -62,14 +61,13 @@ class TankParams:
     height: float = param(0.584, "m", "tank height (a lid closes it)")
 
 
-def validate_fluid(f: Fluid2DParams, tank: TankParams, t_end: float) -> None:
+def validate_fluid_params(f: Fluid2DParams, skin_may_be_zero: bool = True) -> None:
+    """The checks of the ``fluid`` group alone (``ValueError`` naming the parameter); a
+    scene with fixed neighbour lists needs a skin (``skin_may_be_zero=False``)."""
     for name in ("dx", "h_factor", "rho0", "c0", "gamma", "cfl"):
         require_positive(f"fluid.{name}", getattr(f, name))
     require_positive("fluid.g", f.g, allow_zero=True)
-    require_positive("fluid.skin", f.skin, allow_zero=True)
-    require_positive("tank.width", tank.width)
-    require_positive("tank.height", tank.height)
-    require_positive("t_end", t_end)
+    require_positive("fluid.skin", f.skin, allow_zero=skin_may_be_zero)
     if not 1.0 <= f.h_factor <= 2.5:
         raise ValueError(f"fluid.h_factor must be in [1, 2.5] (got {f.h_factor})")
     if f.cfl > FLUID_CFL_LIMIT:
@@ -78,15 +76,16 @@ def validate_fluid(f: Fluid2DParams, tank: TankParams, t_end: float) -> None:
         raise ValueError(f"fluid.min_eigenvalue must be in (0, 1] (got {f.min_eigenvalue})")
     if f.gamma < 1.0:
         raise ValueError(f"fluid.gamma must be >= 1 (got {f.gamma})")
+
+
+def validate_fluid(f: Fluid2DParams, tank: TankParams, t_end: float) -> None:
+    """The fluid group, the tank and the end time of a 2-D fluid scene."""
+    validate_fluid_params(f)
+    require_positive("tank.width", tank.width)
+    require_positive("tank.height", tank.height)
+    require_positive("t_end", t_end)
     if tank.width < 4 * f.dx or tank.height < 4 * f.dx:
         raise ValueError(f"the tank must be at least 4 dx wide and high (got {tank.width} x {tank.height}, dx={f.dx})")
-
-
-def dtype_of(precision: Precision):
-    """The array dtype of a run; float64 needs ``jax_enable_x64`` (the CLI enables it)."""
-    if precision is Precision.FLOAT64 and not jax.config.jax_enable_x64:
-        raise ValueError("precision=float64 needs jax_enable_x64 (jax.config.update('jax_enable_x64', True))")
-    return jnp.float64 if precision is Precision.FLOAT64 else jnp.float32
 
 
 def time_step(f: Fluid2DParams, v_max: float) -> float:
@@ -159,7 +158,6 @@ def build_flow(
         facet_capacity=int(4.0 * radius / f.dx) + 4,
         facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
         row_capacity=wall_rows(x, tank, radius),
-        pad_multiple=padding.PAD_MULTIPLE,  # no slow odd-size loops (jaxfsi/fluid/padding.py)
     )
     fm = flow.FlowModel(fluid=model, walls=walls, dt=jnp.asarray(time_step(f, v_max), dtype))
     return fm, cfg, fluid0
@@ -206,4 +204,5 @@ __all__ = [
     "tank_group",
     "time_step",
     "validate_fluid",
+    "validate_fluid_params",
 ]

@@ -1,0 +1,239 @@
+"""The coupled model of scene ``hydrostatic-plate`` at t = 0: the host-built structure
+(fixed neighbour lists, facets, mesh, probes) and the physical leaves, which may be JAX
+tracers (:data:`TRACEABLE`); the monitored series and the snapshots of a run."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ... import fluid as fl
+from ... import solid as so
+from ...coupling import CoupledModel, InterfaceMap
+from ...fluid import cells
+from ...fluid import correction as fc
+from ...fluid.boundary import FluidWalls
+from ...fluid.eos import TaitEOS
+from ...fluid.geometry import lattice_block, polyline_facets
+from ...fluid.kernel import WendlandC2, lattice_beta
+from ...fluid.model import SPHALE
+from ...fluid.reconstruction import MUSCL, FirstOrder
+from ...fluid.state import FluidState, WallFacets, concat_facets
+from ...fluid.walls import FacetSlots
+from ...io.mesh import solid_snapshot
+from ..tank_2d import CorrectionKind, Reconstruction2D
+from .params import FluidParams, HydrostaticPlateParams
+from .plate import plate_mesh, solid_model
+from .steps import dtype_of
+
+#: the list builders compiled as one program each (run eagerly, op by op, they compile every
+#: operation apart: ~10x slower)
+_build = jax.jit(cells.build, static_argnames=("capacity", "cell_capacity"))
+_build_cross = jax.jit(cells.build_cross, static_argnames=("capacity", "cell_capacity"))
+
+
+def _trimmed(search: cells.NeighbourSearch, what: str):
+    """Slots cut to the largest count found; ``RuntimeError`` if the search overflowed."""
+    if bool(search.overflow):
+        raise RuntimeError(f"the {what} search overflowed (max count {int(search.max_count)}): raise its capacity")
+    k = max(1, int(search.max_count))
+    return search.neighbours.idx[:k], search.neighbours.mask[:k]
+
+
+#: the physical parameters :func:`assemble` accepts as JAX tracers (the differentiable ones:
+#: :mod:`jaxfsi.diff`); every other field is structure, read on the host
+TRACEABLE = ("plate.E", "plate.rho", "plate.nu", "fluid.c0", "fluid.rho0")
+
+
+@dataclasses.dataclass(frozen=True)
+class Structure:
+    """The host-built, parameter-independent part of the model (fixed for a run).
+
+    ``x`` (N, 2) m the particles' lattice positions at t = 0; ``mesh`` the plate's Q9 mesh;
+    ``walls`` the rigid facets (side walls + lid); ``interface`` the
+    :class:`~jaxfsi.coupling.InterfaceMap` of the plate's top edge (reference geometry);
+    ``neighbours`` (fixed particle-particle lists, radius ``2h + skin``), ``facet_slots``
+    (particle-facet lists, facets ordered ``[interface | rigid]``), ``probes`` (2,) the
+    mid-span nodes (mid-surface, top) and ``beta`` (-) the lattice wall-weight factor of
+    ``h/dx``. Depends on resolution, geometry and options only, so it
+    is built from concrete values even when the physical fields are tracers.
+    """
+
+    x: np.ndarray
+    mesh: so.Mesh2D
+    walls: FluidWalls
+    interface: InterfaceMap
+    neighbours: fl.Neighbours
+    facet_slots: FacetSlots
+    probes: jax.Array
+    beta: float
+
+
+def structure(p: HydrostaticPlateParams) -> Structure:
+    """The :class:`Structure` of ``p``: built on the host from concrete values even inside a
+    ``jax.jit`` or ``jax.grad`` trace, and cached on the structural fields (the fields of
+    :data:`TRACEABLE` are blanked out of the key, so the builder cannot read them)."""
+    key = p
+    for name in TRACEABLE:
+        group_name, field = name.split(".")
+        key = dataclasses.replace(key, **{group_name: dataclasses.replace(getattr(key, group_name), **{field: None})})
+    # nor do the scheme, its steps, the run length and the output options enter it
+    key = dataclasses.replace(
+        key, dt_f=None, dt_s=None, m=None, scheme=None, t_end=None, mean_from=None, snapshots=None
+    )
+    return _structure(key)
+
+
+@functools.lru_cache(maxsize=8)
+def _structure(p: HydrostaticPlateParams) -> Structure:
+    with jax.ensure_compile_time_eval():
+        return _build_structure(p)
+
+
+def _build_structure(p: HydrostaticPlateParams) -> Structure:
+    dt = dtype_of(p)
+    f, s = p.fluid, p.plate
+    h = f.h_factor * f.dx
+    # rigid walls: right side, lid, left side (counter-clockwise: the fluid on the left)
+    w, top = s.span, p.tank_height
+    rigid = polyline_facets(np.array([[w, 0.0], [w, top], [0.0, top], [0.0, 0.0]]), f.dx, dtype=dt)
+    walls = FluidWalls(
+        rigid=rigid, pressure_n=jnp.zeros((0, 2), dt), pressure_s=jnp.zeros(0, dt), pressure_p=jnp.zeros(0, dt)
+    )
+    x = lattice_block([0.0, 0.0], [w, f.depth], f.dx)
+    x_dev = jnp.asarray(x, dt)
+
+    mesh = plate_mesh(s)
+    wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(s.facets_per_edge), dtype=dt)
+    centres, n_out, length = wet.geometry(jnp.asarray(mesh.X, dt))
+    interface = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length * 1.0, s_fluid=length)
+
+    # fixed lists at t = 0, radius 2h + skin; facet centres ordered [interface | rigid]
+    skin = f.skin * h
+    radius = 2.0 * h + skin
+    margin = 2.0 * radius
+    grid = cells.make_grid([-margin, -s.thickness - margin], [w + margin, top + margin], radius)
+    area = math.pi * (radius / f.dx) ** 2
+    per_cell = int(2.0 * (grid.cell_size / f.dx) ** 2) + 4
+    pairs = _build(x_dev, grid, radius, int(2.0 * area) + 8, per_cell)
+    idx, mask = _trimmed(pairs, "particle neighbour")
+    facet_x = concat_facets(WallFacets(x=centres, n=-n_out, s=length), rigid).x
+    n_facets = facet_x.shape[0]
+    dense = max(s.facets_per_edge / (s.span / s.nx), 1.0 / f.dx)  # facets per metre
+    fcap = min(n_facets, int(6.0 * radius * dense) + 8)
+    fcell = min(n_facets, int(4.0 * grid.cell_size * dense) + 8)
+    cross = _build_cross(x_dev, facet_x, grid, radius, fcap, fcell)
+    fidx, fmask = _trimmed(cross, "particle-facet")
+    return Structure(
+        x=x,
+        mesh=mesh,
+        walls=walls,
+        interface=interface,
+        neighbours=fl.Neighbours(idx=idx, mask=mask),
+        facet_slots=FacetSlots(idx=fidx, mask=fmask),
+        probes=jnp.asarray([_midspan_node(mesh, "centre"), _midspan_node(mesh, "top")], jnp.int32),
+        beta=float(lattice_beta(WendlandC2(2), f.h_factor)),
+    )
+
+
+def assemble(p: HydrostaticPlateParams):
+    """``(model, fluid_state, solid_state)`` at t = 0 (no validation, no time steps).
+
+    The fields named in :data:`TRACEABLE` may hold JAX tracers: the structure (lists, mesh,
+    facets) is built on the host from the other fields (:func:`structure`), the physical
+    leaves (EOS, initial masses, material, lumped mass and weight) from all of them.
+    """
+    dt = dtype_of(p)
+    f = p.fluid
+    st = structure(p)
+    kernel = WendlandC2(2)
+    corr = {
+        CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
+        CorrectionKind.NONE: fc.NoCorrection(),
+        CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
+    }[f.correction]
+    fluid_model = SPHALE(
+        eos=TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=jnp.asarray(f.gamma, dt)),
+        kernel=kernel,
+        h=jnp.asarray(f.h_factor * f.dx, dt),
+        beta=jnp.asarray(st.beta, dt),
+        gravity=jnp.asarray([0.0, -f.g], dt),
+        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
+        correction=corr,
+    )
+    fluid0 = _hydrostatic(st.x, f, fluid_model.eos, dt)
+    _, solid = solid_model(p, dt)
+    model = CoupledModel(
+        fluid=fluid_model,
+        neighbours=st.neighbours,
+        walls=st.walls,
+        solid=solid,
+        interface=st.interface,
+        section=jnp.asarray(1.0, dt),
+        facet_slots=st.facet_slots,
+        probes=st.probes,
+    )
+    zeros = jnp.zeros_like(solid.mesh.X)
+    solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
+    return model, fluid0, solid0
+
+
+def _hydrostatic(x: np.ndarray, f: FluidParams, eos: TaitEOS, dtype) -> FluidState:
+    """Particles at rest at ``x`` (N, 2) m, volume ``dx^2`` each, pressure ``p = rho0 g (H - y)``
+    and the EOS's density for it (:func:`jaxfsi.fluid.geometry.hydrostatic_state`, written
+    with ``jnp`` so that ``rho0`` and ``c0`` may be tracers)."""
+    depth_below = jnp.asarray(f.depth - x[:, 1], dtype)
+    p = eos.rho0 * f.g * depth_below
+    omega = jnp.full(x.shape[0], f.dx * f.dx, dtype)
+    return FluidState(
+        x=jnp.asarray(x, dtype),
+        v=jnp.zeros(x.shape, dtype),
+        omega=omega,
+        mass=eos.density(p) * omega,
+        wall_x=jnp.zeros((0, 2), dtype),
+    )
+
+
+def _midspan_node(mesh: so.Mesh2D, where: str) -> int:
+    """The mid-span node on the mid-surface (``centre``) or the wet top surface (``top``)."""
+    if where == "centre":
+        return int(mesh.nodes("centre")[0]) if "centre" in mesh.node_sets else int(_closest(mesh, "mid_span", "y"))
+    return int(np.intersect1d(mesh.nodes("mid_span"), mesh.nodes("top"))[0])
+
+
+def _closest(mesh, name, axis):
+    nodes = mesh.nodes(name)
+    y = mesh.X[nodes, 1]
+    return nodes[np.argmin(np.abs(y - y.mean()))]
+
+
+# --- what a run reports ---------------------------------------------------------------------
+
+
+def monitors(records: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """``midspan_deflection`` (mid-surface) and ``midspan_deflection_top`` (wet surface), m."""
+    return {
+        "midspan_deflection": records["u_probe"][:, 0, 1],
+        "midspan_deflection_top": records["u_probe"][:, 1, 1],
+    }
+
+
+def snapshot(model: CoupledModel, state) -> dict[str, dict[str, np.ndarray]]:
+    """Fluid x, v, p, rho (N, 2 / N); plate X, u, v (n_nodes, 2) and the per-cell stress
+    measures (n_c,) Pa of :func:`jaxfsi.io.mesh.solid_snapshot` (each Q9 drawn as 4 cells)."""
+    f = state.fluid
+    rho = f.mass / f.omega
+    return {
+        "fluid": {
+            "x": np.asarray(f.x),
+            "v": np.asarray(f.v),
+            "p": np.asarray(model.fluid.eos.pressure(rho)),
+            "rho": np.asarray(rho),
+        },
+        "solid": solid_snapshot(model.solid.mesh, state.solid.u, state.solid.v),
+    }
