@@ -70,14 +70,16 @@ def test_static_reference_is_the_continuum_value():
     assert 0.0 < top - fe < 0.005 * abs(fe)
 
 
-def test_time_mean_deflection_within_5_percent(long_mgc):
+def test_time_mean_deflection_matches_the_static_solution(long_mgc):
     """The mid-span deflection oscillates about the static value; its time mean over the
-    second half of 40 ms is within 5 % of the static FE solution (measured: see the report)."""
+    second half of 40 ms is within 3e-4 of the static FE solution (measured: +1.1e-4), and
+    the oscillation about it (rms over that half) is 2.87e-6 m, 4 % of the static deflection
+    (to 5 %: a regression check of the ringing, which a change of scheme or fluxes moves)."""
     p, out, _, _ = long_mgc
     r = out.records
     errs = hp.errors(p, hp.monitors(r), hp.reference_series(p, r["t"]))
-    assert abs(errs["mean_error_fe"]) < 0.05
-    assert errs["oscillation_rms_m"] > 0.0  # it does oscillate
+    assert abs(errs["mean_error_fe"]) < 3e-4  # measured 1.10e-4
+    assert errs["oscillation_rms_m"] == pytest.approx(2.87e-6, rel=0.05)  # measured 2.873e-6 m
 
 
 def test_fixed_neighbour_lists_stay_valid(long_mgc):
@@ -102,15 +104,16 @@ def test_energy_never_rises_mgc(long_mgc):
 
 
 def test_mgc_m20_matches_same_step(pair):
-    """MGC with m = 20 against same-step at the same solid step: time means within 1 %, the
-    series' relative L2 difference within 1 %."""
+    """MGC with m = 20 against same-step at the same solid step over 2 ms: time means within
+    0.3 % (measured 0.116 %), the series' relative L2 difference within 6e-5 (measured
+    2.28e-5)."""
     base, (ss, _, _), (mg, _, _) = pair
     w_ss, w_mg = hp.monitors(ss.records)["midspan_deflection"], hp.monitors(mg.records)["midspan_deflection"]
     t_ss, t_mg = ss.records["t"], mg.records["t"]
     m_ss, m_mg = hp.time_mean(base, t_ss, w_ss), hp.time_mean(base, t_mg, w_mg)
-    assert abs(m_mg - m_ss) < 0.01 * abs(m_ss)
+    assert abs(m_mg - m_ss) < 3e-3 * abs(m_ss)  # measured 1.16e-3
     w_ss_on_mg = np.interp(t_mg, t_ss, w_ss)
-    assert np.linalg.norm(w_mg - w_ss_on_mg) / np.linalg.norm(w_ss_on_mg) < 0.01
+    assert np.linalg.norm(w_mg - w_ss_on_mg) / np.linalg.norm(w_ss_on_mg) < 6e-5  # measured 2.28e-5
 
 
 def test_energy_never_rises_same_step_and_mgc(pair):
