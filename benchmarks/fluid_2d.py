@@ -135,6 +135,7 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         "peak_rss_mb": _rss_mb(),
         "baseline_rss_mb": base_mb,
         "bytes_per_particle": (_rss_mb() - base_mb) * 2**20 / n_particles,
+        "load_average_1min": os.getloadavg()[0],  # the machine's load while this point ran
         "backend": jax.default_backend(),
         "dtype": str(f0.x.dtype),
     }
