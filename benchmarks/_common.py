@@ -1,15 +1,51 @@
-"""Shared helpers of the benchmark scripts (timing and JSON output)."""
+"""Shared helpers of the benchmark scripts: the ``--smoke`` / ``--results`` options, timing
+through the public host loop and JSON output.
+
+Every script takes ``--smoke`` (tiny sizes, a few seconds: the test suite runs it, so a
+benchmark that breaks fails the tests) and ``--results DIR`` (where its JSON and figures go;
+by default ``benchmarks/results``, with ``--smoke`` a new temporary folder, never
+``benchmarks/results``).
+"""
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
 import platform
+import tempfile
 import time
 from pathlib import Path
 
 import jax
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def add_options(ap: argparse.ArgumentParser) -> None:
+    """Add ``--smoke`` and ``--results`` to a script's parser."""
+    ap.add_argument("--smoke", action="store_true", help="tiny sizes, a few seconds; results to a temporary folder")
+    ap.add_argument(
+        "--results",
+        type=Path,
+        default=None,
+        help="folder for the JSON and figures (default benchmarks/results; with --smoke a new temporary folder)",
+    )
+
+
+def results_dir(args: argparse.Namespace) -> Path:
+    """The folder a run writes to (created): ``--results``, else a temporary folder under
+    ``--smoke``, else ``benchmarks/results``."""
+    if args.results is not None:
+        folder = Path(args.results)
+    elif getattr(args, "smoke", False):
+        folder = Path(tempfile.mkdtemp(prefix="jaxfsi-bench-smoke-"))
+    else:
+        folder = RESULTS
+    folder.mkdir(parents=True, exist_ok=True)
+    if getattr(args, "smoke", False) and folder.resolve() == RESULTS.resolve():
+        raise SystemExit("--smoke never writes over benchmarks/results; give another --results folder")
+    return folder
 
 
 def environment() -> dict:
@@ -20,41 +56,38 @@ def environment() -> dict:
         "python": platform.python_version(),
         "machine": platform.machine(),
         "processor": platform.processor(),
+        "cpus": os.cpu_count(),
+        # the machine's load when the run ended (1, 5, 15 min): timings on a busy machine are slower
+        "load_average": list(os.getloadavg()),
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
     }
 
 
-def write(name: str, payload: dict) -> Path:
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    path = RESULTS / f"{name}.json"
+def write(name: str, payload: dict, folder: Path | None = None) -> Path:
+    """Write ``{"environment": ..., **payload}`` to ``folder/name.json`` (default
+    ``benchmarks/results``)."""
+    folder = RESULTS if folder is None else Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}.json"
     path.write_text(json.dumps({"environment": environment(), **payload}, indent=2))
     print(f"wrote {path}")
     return path
 
 
 def timed_run(params, repeats: int):
-    """Build a shock-1d configuration, compile its whole run as one scan, run it ``repeats``
-    times. Returns ``(scheme, steps, compile_s, run_times_s, records)``; the records hold the
-    last run's StepRecord as NumPy arrays."""
+    """Build a shock-1d configuration and run it whole (one chunk) ``repeats`` times through
+    :func:`jaxfsi.simulate.simulate`. Returns ``(scheme, steps, compile_s, run_times_s,
+    records)``: the first run's compile time, each run's wall time after compilation, the last
+    run's records (NumPy arrays)."""
     import numpy as np
 
     from jaxfsi.scenes import shock_1d as sc
     from jaxfsi.scenes.registry import get
-    from jaxfsi.simulate import _compiled_chunk, records_to_numpy
+    from jaxfsi.simulate import simulate
 
     model, scheme, f0, s0 = sc.build(params)
     steps = get(sc.NAME).steps(params, scheme)
-    aux = jax.jit(scheme.prepare)(model)
-    st = jax.jit(scheme.init)(model, f0, s0)
-    t0 = time.perf_counter()
-    run = _compiled_chunk(model, scheme, aux, st, steps)
-    compile_s = time.perf_counter() - t0
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        _, rec = run(model, scheme, aux, st)
-        jax.block_until_ready(rec)
-        times.append(time.perf_counter() - t0)
-    recs = records_to_numpy(rec)
+    outs = [simulate(model, scheme, f0, s0, steps, progress=False) for _ in range(max(1, repeats))]
+    recs = outs[-1].records
     assert np.all(np.isfinite(recs["u_interface"])), "the run produced non-finite values"
-    return scheme, steps, compile_s, times, recs
+    return scheme, steps, outs[0].compile_time_s, [o.wall_time_s for o in outs], recs

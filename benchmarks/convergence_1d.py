@@ -5,10 +5,11 @@ Two load levels: the paper's p0 = 20 MPa, where the linear-acoustic reference it
 accurate to ~0.25 % (finite interface motion and amplitude, v/c ~ 1e-3), and p0 = 0.2 MPa,
 the linear regime, where the order of the scheme shows.
 
-    python benchmarks/convergence_1d.py [--quick]
+    python benchmarks/convergence_1d.py [--quick] [--smoke] [--results DIR]
 
 Writes benchmarks/results/convergence_1d.json and convergence_1d.png (error against
-resolution with the fitted orders).
+resolution with the fitted orders; ``--smoke``: 100 and 200 particles to 0.2 ms, to a
+temporary folder).
 """
 
 from __future__ import annotations
@@ -21,19 +22,21 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import RESULTS, write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.runner import run_scene  # noqa: E402
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="three coarse levels only")
     ap.add_argument("--reconstruction", default="muscl", choices=["muscl", "first"])
-    args = ap.parse_args()
-    levels = [100, 200, 400] if args.quick else [100, 200, 400, 1000, 2000]
-    base = sc.Shock1DParams(snapshots=0)
+    add_options(ap)
+    args = ap.parse_args(argv)
+    folder = results_dir(args)
+    levels = [100, 200] if args.smoke else [100, 200, 400] if args.quick else [100, 200, 400, 1000, 2000]
+    base = sc.Shock1DParams(snapshots=0, **({"t_end": 2e-4} if args.smoke else {}))
     studies = {}
     for p0 in (20e6, 0.2e6):
         rows = []
@@ -67,7 +70,7 @@ def main():
         print("p0", p0, "fitted orders", orders)
         studies[f"p0={p0:g}"] = {"p0": p0, "levels": rows, "fitted_orders": orders}
     name = f"convergence_1d_{args.reconstruction}" if args.reconstruction != "muscl" else "convergence_1d"
-    write(name, {"reconstruction": args.reconstruction, "studies": studies})
+    write(name, {"smoke": args.smoke, "reconstruction": args.reconstruction, "studies": studies}, folder)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,7 +88,8 @@ def main():
         ax.legend(fontsize=8)
     axes[0].set_ylabel("relative error")
     fig.tight_layout()
-    fig.savefig(RESULTS / f"{name}.png", dpi=120)
+    fig.savefig(folder / f"{name}.png", dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

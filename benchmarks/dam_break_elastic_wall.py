@@ -8,8 +8,10 @@ audit (largest rise of the closed total, the cumulative interface energy). GC m 
 same-step at the peak is the issue's 5 % check.
 
     python benchmarks/dam_break_elastic_wall.py [--dx 0.004] [--t-end 0.4] [--precision float32]
+    python benchmarks/dam_break_elastic_wall.py --smoke [--results DIR]   # dx = 5 mm, 10 ms, float64, GC
 
-Writes benchmarks/results/dam_break_elastic_wall.json and dam_break_elastic_wall.png.
+Writes benchmarks/results/dam_break_elastic_wall.json and dam_break_elastic_wall.png
+(``--smoke``: to a temporary folder).
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import RESULTS, write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.reference import elastic_wall  # noqa: E402
 from jaxfsi.runner import energy_series  # noqa: E402
@@ -38,11 +40,12 @@ RUNS = {
 }
 
 
-def one(base: dbw.DamBreakElasticWallParams, kind, m) -> tuple[dict, dict]:
+def one(base: dbw.DamBreakElasticWallParams, kind, m, progress: bool = True) -> tuple[dict, dict]:
     p = dataclasses.replace(base, scheme=kind, m=m)
     model, scheme, f0, s0 = dbw.build(p)
     steps = dbw.steps(p, scheme)
-    out = simulate(model, scheme, f0, s0, steps, chunk=max(1, steps // 10), label=f"{kind.value} m={scheme.m}")
+    label = f"{kind.value} m={scheme.m}"
+    out = simulate(model, scheme, f0, s0, steps, chunk=max(1, steps // 10), label=label, progress=progress)
     r = out.records
     series = dbw.monitors(r)
     errs = dbw.errors(p, series, dbw.reference_series(p, r["t"]))
@@ -107,18 +110,23 @@ def plot(rows, curves, widen: float, path) -> None:
     plt.close(fig)
 
 
-def main() -> None:
+def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--dx", type=float, default=0.004)
     ap.add_argument("--t-end", type=float, default=0.4)
     ap.add_argument("--precision", choices=[p.value for p in Precision], default="float32")
     ap.add_argument("--runs", default=",".join(RUNS), help="comma-separated labels of RUNS")
-    args = ap.parse_args()
+    add_options(ap)
+    args = ap.parse_args(argv)
+    if args.smoke:
+        # the coarse run of tests/test_dam_break_elastic_wall.py (its compiled program is shared)
+        args.dx, args.t_end, args.runs, args.precision = 0.005, 0.01, "gc (m from limits)", "float64"
+    folder = results_dir(args)
     base = dbw.DamBreakElasticWallParams(t_end=args.t_end, precision=Precision(args.precision), snapshots=0)
     base = dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=args.dx))
     rows, curves = {}, {}
     for label in args.runs.split(","):
-        rows[label], curves[label] = one(base, *RUNS[label])
+        rows[label], curves[label] = one(base, *RUNS[label], progress=not args.smoke)
         r = rows[label]
         print(
             f"{label:20s} m={r['m']:3d} steps={r['steps']:5d} wall={r['wall_time_s']:7.1f} s "
@@ -127,14 +135,15 @@ def main() -> None:
             f"inside={r['errors'].get('fraction_inside_envelope', float('nan')):.2f} "
             f"dE_max={r['energy_max_relative_rise']:.2e} W_itf={r['interface_cumulative_J']:.3e} J"
         )
-    payload = {"parameters": {"dx": args.dx, "t_end": args.t_end, "precision": args.precision}, "runs": rows}
+    parameters = {"dx": args.dx, "t_end": args.t_end, "precision": args.precision}
+    payload = {"smoke": args.smoke, "parameters": parameters, "runs": rows}
     gc10, ss = rows.get("gc m=10 (seed)"), rows.get("same-step")
     if gc10 and ss and ss["errors"]:
         payload["gc10_vs_same_step_peak"] = gc10["errors"]["peak_m"] / ss["errors"]["peak_m"] - 1.0
         payload["gc10_speedup_vs_same_step"] = ss["wall_time_s"] / gc10["wall_time_s"]
         print(f"GC m=10 vs same-step at the peak: {payload['gc10_vs_same_step_peak']:+.2%}")
-    write("dam_break_elastic_wall", payload)
-    plot(rows, curves, base.envelope_widening, RESULTS / "dam_break_elastic_wall.png")
+    write("dam_break_elastic_wall", payload, folder)
+    plot(rows, curves, base.envelope_widening, folder / "dam_break_elastic_wall.png")
 
 
 if __name__ == "__main__":

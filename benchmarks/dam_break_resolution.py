@@ -1,9 +1,10 @@
 """Dam-break front against Martin & Moyce (1952) at several resolutions (float32).
 
-    python benchmarks/dam_break_resolution.py [--dx 0.01 0.005 0.0025] [--t-end 0.26]
+    python benchmarks/dam_break_resolution.py [--dx 0.01 0.005 0.0025] [--t-end 0.26] [--smoke] [--results DIR]
 
 Writes ``benchmarks/results/dam_break_resolution.json`` and ``.png`` (Z = z/a against
-T = t sqrt(2g/a), with the published points).
+T = t sqrt(2g/a), with the published points; ``--smoke``: dx = 0.02 m to 0.12 s, to a
+temporary folder).
 """
 
 from __future__ import annotations
@@ -20,19 +21,23 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--dx", type=float, nargs="+", default=[0.01, 0.005, 0.0025])
     ap.add_argument("--t-end", type=float, default=0.26, help="s (T = 3 at 0.259 s)")
+    sys.path.insert(0, os.path.dirname(__file__))
+    from _common import add_options, results_dir, write
+
+    add_options(ap)
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.dx, args.t_end = [0.02], 0.12
+    folder = results_dir(args)
 
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from jaxfsi.fluid import flow
     from jaxfsi.reference import martin_moyce
     from jaxfsi.scenes import dam_break as db
-
-    sys.path.insert(0, os.path.dirname(__file__))
-    from _common import write
+    from jaxfsi.simulate import simulate_flow
 
     runs = []
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -41,7 +46,7 @@ def main(argv=None) -> None:
         p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx))
         model, cfg, f0 = db.build(p)
         steps = db.steps(p, model)
-        out = flow.simulate(model, cfg, f0, steps, chunk=500, monitor=db.monitor_fn(p), progress=False)
+        out = simulate_flow(model, cfg, f0, steps, chunk=500, monitor=db.monitor_fn(p), progress=False)
         r = out.records
         err = db.errors(p, r, None, r["t"])
         T = r["t"] * np.sqrt(2 * p.fluid.g / p.column_width)
@@ -77,8 +82,10 @@ def main(argv=None) -> None:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    path = write("dam_break_resolution", {"scene": "dam-break", "precision": "float32", "runs": runs})
+    payload = {"smoke": args.smoke, "scene": "dam-break", "precision": "float32", "runs": runs}
+    path = write("dam_break_resolution", payload, folder)
     fig.savefig(path.with_suffix(".png"), dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@ checkpointed chunks) and forward mode, with compile time apart and peak memory.
 
     python benchmarks/gradients.py [--case 1d] [--steps 100000] [--repeats 3]
     python benchmarks/gradients.py --case 2d-plate        # 100 macro steps, merged into the JSON
+    python benchmarks/gradients.py --smoke [--results DIR]   # 20 steps, one run, no memory table
 
 Each measurement runs in its own subprocess so that its peak resident memory (``ru_maxrss``)
 is its own; the compiled program's XLA temporary buffers are reported too, and, compiled
@@ -28,7 +29,7 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-from _common import write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 NAMES = ("solid.E", "fluid.c0", "load.p0")
 NAMES_2D = ("plate.E", "plate.rho", "fluid.c0")
@@ -148,7 +149,7 @@ def _subprocess(case: str, steps: int, mode: str, repeats: int, chunk: int | Non
     return json.loads(res.stdout.strip().splitlines()[-1])
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--case", default="1d", choices=sorted(CASES))
     ap.add_argument("--steps", type=int, default=None, help="default: 100000 (1d), 100 (2d-plate)")
@@ -159,7 +160,11 @@ def main():
     )
     ap.add_argument("--no-per-step", action="store_true", help="chunks without a checkpoint on each step")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
-    args = ap.parse_args()
+    add_options(ap)
+    args = ap.parse_args(argv)
+    if args.smoke:  # a short run of every mode, no compile-only memory table
+        args.steps = 20 if args.steps is None else args.steps
+        args.repeats, args.scaling = 1, ""
     args.steps = DEFAULT_STEPS[args.case] if args.steps is None else args.steps
     args.scaling = DEFAULT_SCALING[args.case] if args.scaling is None else args.scaling
     if args.worker:
@@ -193,6 +198,7 @@ def main():
                 f"{row['xla_temp_MB']:.1f} MB"
             )
     payload = {
+        "smoke": args.smoke,
         "case": args.case,
         "description": CASES[args.case].__doc__,
         "parameters": list(names),
@@ -206,19 +212,19 @@ def main():
     if args.case != "1d":  # reverse mode against forward mode: the same derivatives
         g_rev, g_fm = rev["value"][1], fm["value"]
         payload["reverse_vs_forward_mode_rel"] = {n: abs(g_rev[n] - g_fm[n]) / abs(g_fm[n]) for n in names}
-    _merge(args.case, payload)
+    _merge(args.case, payload, results_dir(args))
 
 
-def _merge(case: str, payload: dict) -> None:
-    """Write ``payload`` into results/gradients.json: the 1-D case at the top level, another
+def _merge(case: str, payload: dict, folder) -> None:
+    """Write ``payload`` into ``folder/gradients.json``: the 1-D case at the top level, another
     case under its name (with its own environment), keeping what the other cases wrote."""
-    from _common import RESULTS, environment
+    from _common import environment
 
-    path = RESULTS / "gradients.json"
+    path = folder / "gradients.json"
     old = json.loads(path.read_text()) if path.exists() else {}
     others = {k: v for k, v in old.items() if k in CASES and k != "1d"}
     if case == "1d":
-        write("gradients", {**payload, **others})
+        write("gradients", {**payload, **others}, folder)
     else:
         top = {k: v for k, v in old.items() if k not in CASES and k != "environment"}
         write(
@@ -229,6 +235,7 @@ def _merge(case: str, payload: dict) -> None:
                 **others,
                 case: {"environment": environment(), **payload},
             },
+            folder,
         )
 
 

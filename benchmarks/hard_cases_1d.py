@@ -7,10 +7,12 @@
    every scheme with m from both limits, 400 particles, 40 elements, 2 ms;
 3. each side at 0.9 of its stability limit (fluid.cfl = solid.cfl = 0.9), same set.
 
-    python benchmarks/hard_cases_1d.py [--transits 200]
+    python benchmarks/hard_cases_1d.py [--transits 200] [--smoke] [--results DIR]
 
 Writes benchmarks/results/hard_cases_1d.json and hard_cases_1d.png (energy and interface
-energy of the long runs, per scheme).
+energy of the long runs, per scheme). ``--smoke``: 0.2 ms runs, same-step and fluid-GC (m = 7)
+in the long section, same-step alone at E = 1e8 Pa and at 0.9 of the limits, 200 particles,
+20 elements, to a temporary folder.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import RESULTS, write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.runner import energy_series  # noqa: E402
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
@@ -95,27 +97,37 @@ def run(p, keep_series=False):
     return res
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--transits", type=int, default=200)
-    args = ap.parse_args()
-    t_long = args.transits * 1.0 / 1500.0
+    add_options(ap)
+    args = ap.parse_args(argv)
+    folder = results_dir(args)
+    t_long = 2e-4 if args.smoke else args.transits * 1.0 / 1500.0
+    schemes = [s for s in SCHEMES if s[0] in ("same-step", "fluid-gc")] if args.smoke else SCHEMES
+    short = SCHEMES[:1] if args.smoke else SCHEMES  # the impedance and 0.9 sections
+    size = (200, 20) if args.smoke else (400, 40)
+    extra = {"t_end": 2e-4} if args.smoke else {}
     out = {"long": {}, "impedance": {}, "at_0.9_of_limits": {}}
-    for label, kw in SCHEMES:
+    for label, kw in schemes:
         fluid_finer = label.startswith("fluid")  # fluid-subcycle and fluid-gc
-        p = params(100, 5 if fluid_finer else 100, t_end=t_long, **kw)
+        p = (
+            params(*size, t_end=t_long, **kw)
+            if args.smoke
+            else params(100, 5 if fluid_finer else 100, t_end=t_long, **kw)
+        )
         if fluid_finer:
             p = dataclasses.replace(p, m=7)
         elif label != "same-step":
             p = dataclasses.replace(p, m=5, dt_s=1.8e-6)
         out["long"][label] = run(p, keep_series=True)
         print("long", label, {k: v for k, v in out["long"][label].items() if not k.startswith("_")})
-    for E in (1e8, 67.5e9, 2e11):
-        for label, kw in SCHEMES:
-            out["impedance"][f"E={E:g} {label}"] = run(params(400, 40, E=E, **kw))
+    for E in (1e8,) if args.smoke else (1e8, 67.5e9, 2e11):
+        for label, kw in short:
+            out["impedance"][f"E={E:g} {label}"] = run(params(*size, E=E, **kw, **extra))
             print("E", E, label, out["impedance"][f"E={E:g} {label}"])
-    for label, kw in SCHEMES:
-        out["at_0.9_of_limits"][label] = run(params(400, 40, cfl=0.9, **kw))
+    for label, kw in short:
+        out["at_0.9_of_limits"][label] = run(params(*size, cfl=0.9, **kw, **extra))
         print("0.9", label, out["at_0.9_of_limits"][label])
     import matplotlib
 
@@ -137,10 +149,11 @@ def main():
     for a in (a0, a1):
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    a0.set_title(f"shock-1d, {args.transits} fluid transits, largest m of each scheme")
+    a0.set_title(f"shock-1d, {t_long * 1500.0:g} fluid transits, largest m of each scheme")
     fig.tight_layout()
-    fig.savefig(RESULTS / "hard_cases_1d.png", dpi=120)
-    write("hard_cases_1d", out)
+    fig.savefig(folder / "hard_cases_1d.png", dpi=120)
+    plt.close(fig)
+    write("hard_cases_1d", {"smoke": args.smoke, **out}, folder)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """The seed's own shock-1d run (§4.1): dt_s = 1e-6 s, dt_f = 1e-9 s (fluid finer, m = 1000)
 against both sides at 1e-9 s, 1000 particles, 100 elements, to 2 ms, float64.
 
-    python benchmarks/seed_m1000.py [--t-end 2e-3]
+    python benchmarks/seed_m1000.py [--t-end 2e-3] [--smoke] [--results DIR]
 
 Two million fluid steps per run (about 20 minutes each on a 2-core CPU). Writes
 benchmarks/results/seed_m1000.json: errors of both against the exact solution, their
-difference, wall times, and the energy audit.
+difference, wall times, and the energy audit. ``--smoke``: 200 particles, 20 elements,
+dt_f = 2.5e-7 s (m = 4), to 0.1 ms, to a temporary folder.
 """
 
 from __future__ import annotations
@@ -18,30 +19,43 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 from jaxfsi.scenes.registry import get  # noqa: E402
 from jaxfsi.simulate import simulate  # noqa: E402
 
 
-def run(p):
+def run(p, progress=True):
     model, scheme, f0, s0 = sc.build(p)
     steps = get(sc.NAME).steps(p, scheme)
-    out = simulate(model, scheme, f0, s0, steps, chunk=1000 if scheme.m == 1 else 50, label=scheme.name)
+    chunk = 1000 if scheme.m == 1 else 50
+    out = simulate(model, scheme, f0, s0, steps, chunk=chunk, label=scheme.name, progress=progress)
     return out, scheme
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--t-end", type=float, default=2e-3)
-    args = ap.parse_args()
+    add_options(ap)
+    args = ap.parse_args(argv)
+    folder = results_dir(args)
     base = sc.Shock1DParams(snapshots=0, t_end=args.t_end)
-    sub = dataclasses.replace(base, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_s=1e-6, dt_f=1e-9)
-    same = dataclasses.replace(base, scheme=sc.SchemeKind.SAME_STEP, dt_s=1e-9, dt_f=1e-9)
+    dt_f = 1e-9
+    if args.smoke:
+        args.t_end, dt_f = 1e-4, 2.5e-7
+        base = dataclasses.replace(
+            base,
+            t_end=args.t_end,
+            fluid=dataclasses.replace(base.fluid, particles=200),
+            solid=dataclasses.replace(base.solid, elements=20),
+        )
+    m = round(1e-6 / dt_f)
+    sub = dataclasses.replace(base, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_s=1e-6, dt_f=dt_f)
+    same = dataclasses.replace(base, scheme=sc.SchemeKind.SAME_STEP, dt_s=dt_f, dt_f=dt_f)
     res = {}
-    for label, p in (("fluid-subcycle m=1000", sub), ("same-step 1e-9", same)):
-        out, scheme = run(p)
+    for label, p in ((f"fluid-subcycle m={m}", sub), (f"same-step {dt_f:g}".replace("e-0", "e-"), same)):
+        out, scheme = run(p, progress=not args.smoke)
         r = out.records
         t = r["t"]
         ref = sc.reference_series(p, t)
@@ -66,7 +80,8 @@ def main():
     a, b = (res[k].pop("_u_grid") for k in list(res))
     diff = float(np.linalg.norm(a - b) / np.linalg.norm(b))
     print("displacement histories differ by", diff)
-    write("seed_m1000", {"runs": res, "displacement_difference_l2": diff, "t_end": args.t_end})
+    payload = {"smoke": args.smoke, "runs": res, "displacement_difference_l2": diff, "t_end": args.t_end}
+    write("seed_m1000", payload, folder)
 
 
 if __name__ == "__main__":

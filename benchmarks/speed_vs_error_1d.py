@@ -7,12 +7,14 @@ Fluid-finer case: 1000 particles, a 10-element bar (limit 2e-5 s, 20x above the 
 every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held, extrapolated and
 impedance wall) and fluid-GC with dt_s = m dt_f, m in {2, 5, 10, 20}.
 
-Wall time: median of 3 runs after compilation (compile time reported apart). Error: the
+Wall time: median of ``--repeats`` runs after compilation (compile time reported apart). Error: the
 interface displacement against the exact solution (relative L2).
 
-    python benchmarks/speed_vs_error_1d.py [--repeats 3]
+    python benchmarks/speed_vs_error_1d.py [--repeats 3] [--smoke] [--results DIR]
 
-Writes benchmarks/results/speed_vs_error_1d.json and speed_vs_error_1d.png.
+Writes benchmarks/results/speed_vs_error_1d.json and speed_vs_error_1d.png (``--smoke``:
+200 particles, 20 elements, 0.2 ms, the steps from the limits, same-step, MGC at m = 2 and
+fluid sub-cycling at m = 4 only, one run each, to a temporary folder).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import RESULTS, timed_run, write  # noqa: E402
+from _common import add_options, results_dir, timed_run, write  # noqa: E402
 
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 
@@ -52,8 +54,8 @@ def timed(p, repeats):
     }
 
 
-def case(particles, elements, **kw):
-    p = sc.Shock1DParams(snapshots=0)
+def case(particles, elements, t_end=None, **kw):
+    p = sc.Shock1DParams(snapshots=0, **({} if t_end is None else {"t_end": t_end}))
     return dataclasses.replace(
         p,
         fluid=dataclasses.replace(p.fluid, particles=particles),
@@ -62,30 +64,40 @@ def case(particles, elements, **kw):
     )
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
-    args = ap.parse_args()
+    add_options(ap)
+    args = ap.parse_args(argv)
+    folder = results_dir(args)
+    repeats = 1 if args.smoke else args.repeats
+    if args.smoke:
+        solid_finer, fluid_finer, t_end, dt_s, dt_f = (200, 20), (200, 20), 2e-4, None, None
+        kinds, ms_s, walls, ms_f, ms_gc = (sc.SchemeKind.MGC,), (2,), (sc.WallPredictionKind.HELD,), (4,), ()
+    else:
+        solid_finer, fluid_finer, t_end, dt_s, dt_f = (200, 1000), (1000, 10), None, 9e-8, 5e-7
+        kinds, ms_s = (sc.SchemeKind.MGC, sc.SchemeKind.GC), (2, 5, 10, 20, 50)
+        walls, ms_f, ms_gc = tuple(sc.WallPredictionKind), (2, 5, 10, 20), (2, 5, 10, 20)
     rows = {"solid_finer": [], "fluid_finer": []}
-    dt_s = 9e-8
-    rows["solid_finer"].append(timed(case(200, 1000, dt_f=dt_s, dt_s=dt_s), args.repeats))
-    for kind in (sc.SchemeKind.MGC, sc.SchemeKind.GC):
-        for m in (2, 5, 10, 20, 50):
-            rows["solid_finer"].append(timed(case(200, 1000, scheme=kind, dt_s=dt_s, m=m), args.repeats))
+    rows["solid_finer"].append(timed(case(*solid_finer, t_end, dt_f=dt_s, dt_s=dt_s), repeats))
+    for kind in kinds:
+        for m in ms_s:
+            rows["solid_finer"].append(timed(case(*solid_finer, t_end, scheme=kind, dt_s=dt_s, m=m), repeats))
             print(rows["solid_finer"][-1]["scheme"], m, rows["solid_finer"][-1]["wall_time_s"])
-    dt_f = 5e-7
-    rows["fluid_finer"].append(timed(case(1000, 10, dt_f=dt_f, dt_s=dt_f), args.repeats))
-    for wall in sc.WallPredictionKind:
-        for m in (2, 5, 10, 20):
+    rows["fluid_finer"].append(timed(case(*fluid_finer, t_end, dt_f=dt_f, dt_s=dt_f), repeats))
+    for wall in walls:
+        for m in ms_f:
             rows["fluid_finer"].append(
                 timed(
-                    case(1000, 10, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m, subcycle_wall=wall),
-                    args.repeats,
+                    case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m, subcycle_wall=wall),
+                    repeats,
                 )
             )
             print(rows["fluid_finer"][-1]["scheme"], m, rows["fluid_finer"][-1]["wall_time_s"])
-    for m in (2, 5, 10, 20):
-        rows["fluid_finer"].append(timed(case(1000, 10, scheme=sc.SchemeKind.FLUID_GC, dt_f=dt_f, m=m), args.repeats))
+    for m in ms_gc:
+        rows["fluid_finer"].append(
+            timed(case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_GC, dt_f=dt_f, m=m), repeats)
+        )
     for name, rs in rows.items():
         base = rs[0]
         for r in rs:
@@ -105,7 +117,7 @@ def main():
     for rs in rows.values():
         for r in rs:
             r.pop("_t"), r.pop("_u")
-    write("speed_vs_error_1d", {"cases": rows})
+    write("speed_vs_error_1d", {"smoke": args.smoke, "cases": rows}, folder)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -120,12 +132,13 @@ def main():
             for ei, ti, mi in pts:
                 ax.annotate(f"m={mi}", (ei * 100, ti), fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.set_xlabel("interface displacement error vs exact (%)")
-        ax.set_ylabel("wall time (s, median of 3)")
+        ax.set_ylabel(f"wall time (s, median of {repeats})")
         ax.set_title(name.replace("_", " "))
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(RESULTS / "speed_vs_error_1d.png", dpi=120)
+    fig.savefig(folder / "speed_vs_error_1d.png", dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

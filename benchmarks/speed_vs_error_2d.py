@@ -11,9 +11,11 @@ static FE solution of the same mesh (``mean_error_fe``) and against same-step
 (``mean_vs_same_step``), and the series' relative L2 difference from same-step; the
 cumulative interface energy of each scheme.
 
-    python benchmarks/speed_vs_error_2d.py [--dx 0.1] [--t-end 0.02] [--repeats 1]
+    python benchmarks/speed_vs_error_2d.py [--dx 0.1] [--t-end 0.02] [--repeats 1] [--smoke] [--results DIR]
 
-Writes benchmarks/results/speed_vs_error_2d.json and speed_vs_error_2d.png.
+Writes benchmarks/results/speed_vs_error_2d.json and speed_vs_error_2d.png (``--smoke``:
+0.2 ms, same-step and MGC m = 20, the runs of tests/test_hydrostatic_plate.py, to a temporary
+folder).
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import RESULTS, write  # noqa: E402
+from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.runner import energy_series  # noqa: E402
 from jaxfsi.scenes import hydrostatic_plate as hp  # noqa: E402
@@ -69,14 +71,18 @@ def timed(model, f0, s0, p, repeats):
     }
 
 
-def main():
+def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--dx", type=float, default=0.1)
     ap.add_argument("--t-end", type=float, default=0.02)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--ms", type=int, nargs="+", default=[5, 10, 20, 40])
     ap.add_argument("--no-gc", action="store_true")
-    args = ap.parse_args()
+    add_options(ap)
+    args = ap.parse_args(argv)
+    if args.smoke:
+        args.t_end, args.repeats, args.ms, args.no_gc = 2e-4, 1, [20], True
+    folder = results_dir(args)
     base = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=args.dx), t_end=args.t_end, snapshots=0)
     t0 = time.perf_counter()
     model, f0, s0 = hp.assemble(base)
@@ -89,8 +95,9 @@ def main():
         for m in args.ms:
             rows.append(timed(model, f0, s0, dataclasses.replace(base, scheme=kind, dt_s=dt_s, m=m), args.repeats))
             print(kind.value, m, rows[-1]["wall_time_s"], flush=True)
-    rows.append(timed(model, f0, s0, dataclasses.replace(base, scheme=hp.SchemeKind.MGC), args.repeats))
-    print("mgc auto", rows[-1]["m"], rows[-1]["wall_time_s"], flush=True)
+    if not args.smoke:  # m ~ 1000 at dx = 0.1: a macro step longer than the smoke run
+        rows.append(timed(model, f0, s0, dataclasses.replace(base, scheme=hp.SchemeKind.MGC), args.repeats))
+        print("mgc auto", rows[-1]["m"], rows[-1]["wall_time_s"], flush=True)
     ref = rows[0]
     for r in rows:
         w = np.interp(r["_t"], ref["_t"], ref["_w"])
@@ -112,6 +119,7 @@ def main():
     write(
         "speed_vs_error_2d",
         {
+            "smoke": args.smoke,
             "scene": hp.NAME,
             "fluid_dx_m": args.dx,
             "particles": int(f0.x.shape[0]),
@@ -120,6 +128,7 @@ def main():
             "references_m": {"static_fe": fe, "plate_theory": eb, "timoshenko": timo},
             "cases": rows,
         },
+        folder,
     )
     import matplotlib
 
@@ -143,8 +152,9 @@ def main():
         ax.legend()
     fig.suptitle(f"hydrostatic-plate, dx = {args.dx} m, {args.t_end * 1e3:g} ms, dt_s = {dt_s:.3g} s")
     fig.tight_layout()
-    fig.savefig(RESULTS / "speed_vs_error_2d.png", dpi=120)
-    print(f"wrote {RESULTS / 'speed_vs_error_2d.png'}")
+    fig.savefig(folder / "speed_vs_error_2d.png", dpi=120)
+    plt.close(fig)
+    print(f"wrote {folder / 'speed_vs_error_2d.png'}")
 
 
 if __name__ == "__main__":
