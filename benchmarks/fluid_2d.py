@@ -5,10 +5,13 @@ memory, the neighbour-list rebuild policy, and a profile of one step.
     python benchmarks/fluid_2d.py --sizes 160000 1000000 --skins 0.3   # e.g. on a GPU
     python benchmarks/fluid_2d.py --smoke [--results DIR]   # 300 particles, a few steps
 
-Each size runs in its own process (so its peak memory is its own): the dam break is first
-advanced 100 steps (a moving, disordered state), then a scan of ``--steps`` steps is
-compiled (compile time) and run ``--repeats`` times (median). Writes
-``benchmarks/results/fluid_2d.json``. Runs unchanged on a GPU (``jax[cuda]``).
+Each size is a sweep of ``--sweep`` lattice spacings near it (particle counts within a few
+percent, half of them odd, half even: the XLA CPU code of the pair passes once depended on
+the parity, docs/performance.md), each point in its own process (so its peak memory is its
+own): a scan of ``--steps`` steps is compiled (compile time), run until the dam break has
+advanced 100 steps (a moving, disordered state), then run ``--repeats`` times (median).
+Per size the min, median and max rate over the sweep and their spread (max/min) are
+reported. Writes ``benchmarks/results/fluid_2d.json``. Runs unchanged on a GPU (``jax[cuda]``).
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import json
 import math
 import os
 import resource
+import statistics
 import subprocess
 import sys
 import time
@@ -30,12 +34,38 @@ def dx_for(n: int) -> float:
     return A * math.sqrt(2.0 / n)
 
 
+def lattice_count(dx: float) -> int:
+    """Particles of the A x 2A column at spacing ``dx`` (as jaxfsi.fluid.geometry.lattice_block)."""
+    return math.floor(A / dx + 1e-9) * math.floor(2.0 * A / dx + 1e-9)
+
+
+def sweep_dx(n: int, points: int) -> list[float]:
+    """``points`` spacings near ``dx_for(n)`` with distinct particle counts, half odd and half
+    even (closest to ``n`` first)."""
+    want = {1: points // 2, 0: points - points // 2}  # parity -> how many
+    out, seen, j = [], set(), 0
+    while any(want.values()) and j < 10_000:
+        for sign in (1, -1) if j else (1,):
+            dx = dx_for(n) * (1.0 + sign * 2e-3 * j)
+            m = lattice_count(dx)
+            if m not in seen and want[m % 2]:
+                seen.add(m)
+                want[m % 2] -= 1
+                out.append(dx)
+        j += 1
+    return out
+
+
+def _median(values: list[float]) -> float | None:
+    return float(statistics.median(values)) if values else None
+
+
 def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
-    """One measurement (runs in a subprocess)."""
+def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_multiple: int | None = None) -> dict:
+    """One measurement at lattice spacing ``dx`` (m) (runs in a subprocess)."""
     import dataclasses
 
     import jax
@@ -46,26 +76,32 @@ def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
 
     base_mb = _rss_mb()
     p = db.DamBreakParams()
-    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx_for(n), skin=skin))
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx, skin=skin))
     model, cfg, f0 = db.build(p)
+    if pad_multiple is not None:
+        cfg = dataclasses.replace(cfg, pad_multiple=pad_multiple)
     n_particles = int(f0.x.shape[0])
     state = jax.jit(flow.init)(model, cfg, f0)
 
     def run_chunk(model, cfg, s, length):
         return jax.lax.scan(lambda c, _: (flow.step(model, cfg, c), None), s, None, length=length)[0]
 
-    warm = jax.jit(run_chunk, static_argnums=3)
-    for _ in range(10):  # 100 steps to a moving state; grow the lists if they overflowed
-        new = warm(model, cfg, state, 10)
+    def compile_chunk(cfg, state):
+        t0 = time.perf_counter()
+        compiled = jax.jit(run_chunk, static_argnums=3).lower(model, cfg, state, steps).compile()
+        return compiled, time.perf_counter() - t0
+
+    compiled, compile_s = compile_chunk(cfg, state)
+    done = 0
+    while done < 100:  # 100 steps to a moving state; grow the lists if they overflowed
+        new = compiled(model, cfg, state)
         if bool(new.lists.overflow):
             cfg = cfg.grown(jax.device_get(new.lists))
             state = dataclasses.replace(state, lists=jax.jit(verlet.build)(cfg, state.fluid.x, model.walls.rigid.x))
+            compiled, compile_s = compile_chunk(cfg, state)
             continue
-        state = new
-    state = dataclasses.replace(state, lists=verlet.clear_flags(state.lists))
-    t0 = time.perf_counter()
-    compiled = jax.jit(run_chunk, static_argnums=3).lower(model, cfg, state, steps).compile()
-    compile_s = time.perf_counter() - t0
+        state = dataclasses.replace(new, lists=verlet.clear_flags(new.lists))
+        done += steps
     times, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
@@ -83,8 +119,10 @@ def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
         bt.append(time.perf_counter() - t0)
     res = {
         "particles": n_particles,
+        "padded_to": int(state.lists.pairs.idx.shape[1]),
+        "pad_multiple": cfg.pad_multiple,
         "neighbour_build_s": float(np.median(bt)),
-        "dx": dx_for(n),
+        "dx": dx,
         "skin_over_h": skin,
         "capacities": list(cfg.capacities),
         "steps_timed": steps,
@@ -98,6 +136,7 @@ def child(n: int, skin: float, steps: int, repeats: int, profile: bool) -> dict:
         "peak_rss_mb": _rss_mb(),
         "baseline_rss_mb": base_mb,
         "bytes_per_particle": (_rss_mb() - base_mb) * 2**20 / n_particles,
+        "load_average_1min": os.getloadavg()[0],  # the machine's load while this point ran
         "backend": jax.default_backend(),
         "dtype": str(f0.x.dtype),
     }
@@ -137,10 +176,11 @@ def _profile(model, cfg, state) -> dict:
     import jax
     import numpy as np
 
-    from jaxfsi.fluid import boundary, flow, verlet
+    from jaxfsi.fluid import boundary, flow, padding, verlet
     from jaxfsi.fluid import rates as fr
 
-    m, f, lists = model.fluid, state.fluid, state.lists
+    m, lists = model.fluid, state.lists
+    f = padding.pad_state(state.fluid, padding.width(lists.pairs))  # the passes run padded
     facets = boundary.assemble_facets(boundary.no_facets(2, f.x.dtype), model.walls, f)
 
     def t(fn, *args):
@@ -186,6 +226,10 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[10_000, 40_000, 160_000])
     ap.add_argument("--skins", type=float, nargs="+", default=[0.3], help="Verlet skin / h values")
+    ap.add_argument("--sweep", type=int, default=8, help="lattice spacings per size (half odd, half even counts)")
+    ap.add_argument(
+        "--pad-multiple", type=int, default=None, help="particle-axis padding (default: the scenes'; 1 shows the cliff)"
+    )
     ap.add_argument("--policy-size", type=int, default=5_000, help="size of the whole runs comparing skins")
     ap.add_argument("--policy-t-end", type=float, default=0.15, help="physical time of those runs, s")
     ap.add_argument("--policy-skins", type=float, nargs="*", default=[0.0, 0.15, 0.3, 0.5])
@@ -198,13 +242,13 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if args.smoke:
         args.sizes, args.skins, args.policy_size, args.policy_t_end, args.policy_skins = [300], [0.3], 300, 0.02, [0.3]
-        args.steps, args.repeats, args.profile_size = 5, 1, 300
+        args.steps, args.repeats, args.profile_size, args.sweep = 5, 1, 300, 1
     if args.child:
         kind, n, skin, profile = args.child.split(",")
         if kind == "policy":
             res = policy_child(int(n), float(skin), args.policy_t_end)
         else:
-            res = child(int(n), float(skin), args.steps, args.repeats, profile == "1")
+            res = child(float(n), float(skin), args.steps, args.repeats, profile == "1", args.pad_multiple)
         print("RESULT " + json.dumps(res))
         return
 
@@ -226,13 +270,15 @@ def main(argv=None) -> None:
         )
         return r
 
-    def measure(n, skin, profile=False):
-        cmd = [sys.executable, __file__, "--child", f"size,{n},{skin},{int(profile)}", "--steps", str(args.steps)]
+    def measure(dx, skin, profile=False):
+        cmd = [sys.executable, __file__, "--child", f"size,{dx!r},{skin},{int(profile)}", "--steps", str(args.steps)]
+        if args.pad_multiple is not None:
+            cmd += ["--pad-multiple", str(args.pad_multiple)]
         cmd += ["--repeats", str(args.repeats)]
         out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
         line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
         if out.returncode or not line:
-            raise RuntimeError(f"size {n} skin {skin} failed:\n{out.stderr[-3000:]}")
+            raise RuntimeError(f"dx {dx} skin {skin} failed:\n{out.stderr[-3000:]}")
         r = json.loads(line[0][7:])
         print(
             f"N = {r['particles']:>8d}  skin {skin:4.2f} h  {r['particle_steps_per_s']:.3g} particle-steps/s "
@@ -244,9 +290,37 @@ def main(argv=None) -> None:
         return r
 
     policies = [policy(s) for s in args.policy_skins]
-    sizes = [
-        measure(n, s, profile=(n == args.profile_size and s == args.skins[0])) for n in args.sizes for s in args.skins
-    ]
+    sizes, sweeps = [], []
+    for n in args.sizes:
+        for s in args.skins:
+            points = [
+                measure(dx, s, profile=(k == 0 and n == args.profile_size and s == args.skins[0]))
+                for k, dx in enumerate(sweep_dx(n, args.sweep))
+            ]
+            for r in points:
+                r["size"] = n
+            rates = sorted(r["particle_steps_per_s"] for r in points)
+            sweeps.append(
+                {
+                    "size": n,
+                    "skin_over_h": s,
+                    "particles": [r["particles"] for r in points],
+                    "rate_min": rates[0],
+                    "rate_median": float(statistics.median(rates)),
+                    "rate_max": rates[-1],
+                    "spread_max_over_min": rates[-1] / rates[0],
+                    "rate_odd_median": _median([r["particle_steps_per_s"] for r in points if r["particles"] % 2]),
+                    "rate_even_median": _median([r["particle_steps_per_s"] for r in points if not r["particles"] % 2]),
+                }
+            )
+            w = sweeps[-1]
+            print(
+                f"size {n}, skin {s:4.2f} h, {len(points)} counts {min(w['particles'])}..{max(w['particles'])}: "
+                f"particle-steps/s min {w['rate_min']:.3g} median {w['rate_median']:.3g} max {w['rate_max']:.3g} "
+                f"(spread {w['spread_max_over_min']:.2f}x; odd {w['rate_odd_median']}, even {w['rate_even_median']})",
+                flush=True,
+            )
+            sizes += points
     rate = {p["skin_over_h"]: p["list_builds_per_step"] for p in policies}
     for r in sizes:  # the rebuild rate of a whole run (scale-free: skin and step both ~ dx)
         if r["skin_over_h"] in rate:
@@ -255,14 +329,12 @@ def main(argv=None) -> None:
             r["builds_per_step_whole_run"] = rate[r["skin_over_h"]]
             r["effective_particle_steps_per_s"] = r["particles"] / per_step
             print(f"N = {r['particles']}: with the whole run's rebuilds {r['effective_particle_steps_per_s']:.3g} ps/s")
-    ns = [
-        1e9 / r.get("effective_particle_steps_per_s", r["particle_steps_per_s"])
-        for r in sizes
-        if r["skin_over_h"] == args.skins[0]
-    ]
+    ns = [1e9 / w["rate_median"] for w in sweeps if w["skin_over_h"] == args.skins[0]]
     payload = {
         "scene": "dam-break",
         "precision": "float32",
+        "pad_multiple": args.pad_multiple,
+        "sweeps": sweeps,
         "sizes": sizes,
         "rebuild_policy": policies,
         "cost_ratio_largest_to_smallest": ns[-1] / ns[0] if len(ns) > 1 else None,
