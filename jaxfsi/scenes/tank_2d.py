@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..fluid import correction as fc
-from ..fluid import flow, verlet
+from ..fluid import flow, padding, verlet
 from ..fluid.boundary import FluidWalls
 from ..fluid.cells import make_grid
 from ..fluid.eos import TaitEOS
@@ -158,6 +158,7 @@ def build_flow(
         facet_capacity=int(4.0 * radius / f.dx) + 4,
         facet_cell_capacity=int(4.0 * grid.cell_size / f.dx) + 4,
         row_capacity=wall_rows(x, tank, radius),
+        pad_multiple=padding.PAD_MULTIPLE,  # no slow odd-size loops (jaxfsi/fluid/padding.py)
     )
     fm = flow.FlowModel(fluid=model, walls=walls, dt=jnp.asarray(time_step(f, v_max), dtype))
     return fm, cfg, fluid0
