@@ -48,22 +48,61 @@ def fitted(tmp_path_factory):
 
 
 def test_recovers_E_from_noisy_displacement(fitted):
-    """1 % Gaussian noise, first guess E/2: E within 0.5 % (measured: 0.002 %; 0.03 and
-    0.10 % with two other noise seeds) in at most 30 Gauss-Newton iterations (measured: 6);
-    the error is within 3 reported standard deviations (1 sigma = 0.08 %). The noise
-    estimate from 201 samples scatters by ~8 % (one sigma), so it must be within 25 % of the
-    true noise, and the reduced chi^2 (its inverse square) within 0.5 of 1; the misfit
-    never rises."""
+    """1 % Gaussian noise, first guess E/2: E within 5e-5 (measured: -1.97e-5 with this seed;
+    0.03 and 0.10 % with two other noise seeds: the data are the fitted model's own, so this
+    is the optimiser's accuracy, not an identification's) in at most 12 Gauss-Newton
+    iterations (measured: 6); the error is within 3 reported standard deviations (1 sigma =
+    0.083 %). The noise estimate from 201 samples scatters by ~8 % (one sigma), so it must be
+    within 25 % of the true noise, and the reduced chi^2 (its inverse square) within 0.5 of
+    1; the misfit never rises."""
     _, res, sigma = fitted
     e = res["parameters"]["solid.E"]
     err = e["fitted"] / E_TRUE - 1.0
-    assert abs(err) < 0.005
-    assert res["converged"] and res["iterations"] <= 30
+    assert abs(err) < 5e-5  # measured -1.97e-5 (this noise seed)
+    assert res["converged"] and res["iterations"] <= 12  # measured 6
     assert abs(res["reduced_chi2"] - 1.0) < 0.5
     assert abs(res["noise"] / sigma - 1.0) < 0.25
     assert abs(err) < 3.0 * e["relative_std"]
     losses = [h["loss"] for h in res["history"]]
     assert all(b <= a for a, b in zip(losses, losses[1:], strict=False))
+
+
+@pytest.fixture(scope="module")
+def fitted_finer(tmp_path_factory):
+    """Data the fitted model did not make: `jaxfsi run` at twice the resolution (200
+    particles, 20 elements, so half the time step), 1 % Gaussian noise on its
+    /series/interface_displacement; `jaxfsi identify` fits E from E/2 with the coarse model of
+    :func:`fitted` (100 particles, 10 elements, set with --set)."""
+    tmp = tmp_path_factory.mktemp("identify_finer")
+    sets = ["fluid.particles=200", "solid.elements=20", "t_end=1e-3", "snapshots=0"]
+    argv = ["run", "shock-1d", *sum((["--set", s] for s in sets), []), "--out", str(tmp / "run")]
+    assert main([*argv, "--no-plots", "--no-progress"]) == 0
+    with h5py.File(tmp / "run" / "run.h5", "r+") as f:
+        ds = f["series/interface_displacement"]
+        y, sigma = noisy(np.asarray(ds))
+        ds[...] = y
+    coarse = ["--set", "fluid.particles=100", "--set", "solid.elements=10"]
+    argv = ["identify", "shock-1d", "--data", str(tmp / "run" / "run.h5"), "--fit", f"solid.E={0.5 * E_TRUE}"]
+    argv += ["--bounds", "solid.E=1e10:3e11", *coarse, "--out", str(tmp / "fit"), "--no-plots"]
+    assert main(argv) == 0
+    return json.loads((tmp / "fit" / "identify.json").read_text()), sigma
+
+
+def test_identifies_E_from_a_finer_run(fitted_finer):
+    """Identification without the inverse crime: from the finer run's data the coarse model
+    finds E biased by +0.32 % (measured; tolerance 0.9 %), four times the reported standard
+    deviation (0.083 %, which counts the noise only), in 7 iterations. The coarse model's own
+    discretisation error is what the fit absorbs into E, and it shows in the misfit: reduced
+    chi^2 1.84 (measured) where the model's own data give 1.04, with the noise estimated
+    right (measured 0.995 of the true one)."""
+    res, sigma = fitted_finer
+    e = res["parameters"]["solid.E"]
+    err = e["fitted"] / E_TRUE - 1.0
+    assert abs(err) < 9e-3  # measured +3.21e-3
+    assert abs(err) > 2.0 * e["relative_std"]  # measured 3.9 sigma: the bias is the model's, not the noise's
+    assert res["converged"] and res["iterations"] <= 14  # measured 7
+    assert res["reduced_chi2"] > 1.3  # measured 1.84
+    assert abs(res["noise"] / sigma - 1.0) < 0.25  # measured 0.995
 
 
 def test_result_files(fitted, capsys):
