@@ -4,6 +4,7 @@ Small runs (compile-bound on CPU): dx = 0.1 m (200 particles), a Q9 10 x 1 plate
 """
 
 import dataclasses
+import math
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +21,7 @@ from jaxfsi.diff import (
     identify,
 )
 from jaxfsi.scenes import hydrostatic_plate as hp
+from jaxfsi.simulate import simulate
 
 E_TRUE = 67.5e9
 #: the plate mesh of these tests (elements along the span, through the thickness)
@@ -50,8 +52,8 @@ def test_gradient_E_matches_finite_differences():
     """dJ/dE of J = time mean of the mid-span deflection over 40 MGC macro steps (m = 50),
     first-order fluxes (smooth in E), by forward mode (jax.jvp, what Gauss-Newton uses):
     relative error against 4th-order central differences (h = 1e-4 relative, float64) below
-    1e-4 (measured: 6.2e-8; 6.1e-10 at h = 1e-5). The differences are the primal output of the
-    same compiled function (one compile)."""
+    1.5e-7 (measured: 6.21e-8; 6.1e-10 at h = 1e-5). The differences are the primal output of
+    the same compiled function (one compile)."""
     p = plate(hp.Reconstruction2D.FIRST_ORDER, m=M_GRAD)
     run = ParametricRun(hp.NAME, p, ("plate.E",), steps=STEPS_GRAD, checkpoint=NoCheckpoint())
     v = run.initial_values()
@@ -63,7 +65,7 @@ def test_gradient_E_matches_finite_differences():
     J0, dJ = (float(a) for a in jvp(v))
     fd = central_difference(lambda v: jvp(v)[0], v, "plate.E", 1e-4)
     assert J0 < 0.0 and dJ > 0.0  # the plate sags, and less when stiffer
-    assert abs(dJ - fd) <= 1e-4 * abs(fd), (dJ, fd, abs(dJ - fd) / abs(fd))
+    assert abs(dJ - fd) <= 1.5e-7 * abs(fd), (dJ, fd, abs(dJ - fd) / abs(fd))  # measured 6.21e-8
 
 
 #: the identification: MGC m = 50, 8 ms (about 1.3 periods at the true E), 81 samples
@@ -97,12 +99,13 @@ def fitted():
 
 
 def test_recovers_plate_E_from_noisy_deflection(fitted):
-    """E within 2 % of the truth (measured: -0.055 %, 1 sigma 0.12 %, 6 iterations) and within 3 reported
-    standard deviations, converged in at most 30 iterations; the loss never rises."""
+    """E within 1.5e-3 of the truth (measured: -5.48e-4, 1 sigma 0.12 %, 6 iterations; the
+    data are the fitted model's own, so this is the optimiser's accuracy) and within 3 reported
+    standard deviations, converged in at most 12 iterations; the loss never rises."""
     result, _, _ = fitted
     err = result.values["plate.E"] / E_TRUE - 1.0
-    assert abs(err) < 0.02, err
-    assert result.converged and result.iterations <= 30
+    assert abs(err) < 1.5e-3, err  # measured -5.48e-4 (this noise seed)
+    assert result.converged and result.iterations <= 12  # measured 6
     assert abs(err) < 3.0 * result.relative_std["plate.E"]
     losses = [h.loss for h in result.history]
     assert all(b <= a for a, b in zip(losses, losses[1:], strict=False))
@@ -117,3 +120,40 @@ def test_fit_steps_are_stable_over_the_bounds(fitted):
     assert result.dt_f == pytest.approx(M_FIT * result.dt_s, rel=1e-12)
     assert result.steps * result.dt_f >= T_FIT * (1 - 1e-12)
     assert problem.run.steps == result.steps
+
+
+@pytest.fixture(scope="module")
+def fitted_finer():
+    """Data the fitted model did not make: the scene on a Q9 20 x 2 plate (4x the elements,
+    so a smaller solid step and, at m = 50, a smaller fluid step) run forward to T_FIT and
+    sampled at the fit's times, plus 1 % Gaussian noise; Gauss-Newton from E/2 with the
+    10 x 1 model of :func:`fitted`."""
+    fine = dataclasses.replace(plate(m=M_FIT, t_end=T_FIT), plate=dataclasses.replace(PLATE, nx=20, ny=2))
+    model, scheme, f0, s0 = hp.build(fine)
+    steps = math.ceil(T_FIT / float(scheme.dt_macro) - 1e-9)
+    out = simulate(model, scheme, f0, s0, steps, progress=False)
+    t = np.linspace(0.0, T_FIT, N_SAMPLES)
+    clean = np.interp(t, out.records["t"], hp.monitors(out.records)["midspan_deflection"])
+    sigma = 0.01 * float(np.max(np.abs(clean)))
+    y = clean + sigma * np.random.default_rng(0).standard_normal(clean.shape)
+    guess = FitParameter("plate.E", initial=0.5 * E_TRUE, lower=E_BOUNDS[0], upper=E_BOUNDS[1])
+    obs = Observation(t=t, y=y, series="midspan_deflection")
+    result = identify(hp.NAME, plate(m=M_FIT), [guess], obs, method=GaussNewton(max_iterations=30))
+    return result, float(scheme.dt_s)
+
+
+def test_identifies_plate_E_from_a_finer_run(fitted_finer):
+    """Identification without the inverse crime: from the 20 x 2 plate's data the 10 x 1 model
+    finds E 2.38 % low (measured; tolerance 7 %), 19 times the reported standard deviation
+    (0.125 %, the noise's only), in 6 iterations. The bias is the coarse mesh's stiffness:
+    its static deflection is 2.31 % smaller than the fine mesh's (static FE, the deflection
+    goes as 1/E), so the fit lowers E by as much (measured: 0.07 % apart; tolerance 0.2 %)."""
+    result, _ = fitted_finer
+    err = result.values["plate.E"] / E_TRUE - 1.0
+    assert abs(err) < 0.07, err  # measured -2.38e-2
+    assert abs(err) > 3.0 * result.relative_std["plate.E"]  # measured 19 sigma
+    assert result.converged and result.iterations <= 12  # measured 6
+    coarse = plate()
+    fine = dataclasses.replace(coarse, plate=dataclasses.replace(PLATE, nx=20, ny=2))
+    stiffer = hp.static_deflection(coarse)[0] / hp.static_deflection(fine)[0] - 1.0  # -2.31e-2
+    assert err == pytest.approx(stiffer, abs=2e-3)  # measured 7e-4 apart
