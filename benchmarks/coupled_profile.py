@@ -1,0 +1,250 @@
+"""Where a coupled macro step spends its time, part by part.
+
+Each part of a macro step is compiled on its own and timed on the state after a few steps
+(many evaluations inside one compiled loop, so no dispatch cost; the median of 3 such runs);
+the whole step is timed as the compiled chunk of the host loop (256 steps). ``other`` is
+the step less its parts (state updates, the predictor's advance, the scan's own cost).
+Parts, with how many times a macro step runs each:
+
+- ``list_refresh``   Verlet check (and rebuild) of the particle and facet lists (moving interface only)
+- ``geometry``       interface normals and lengths of the current configuration (moving only)
+- ``prepare``        the scheme's operators (GC: ``B dt_s/2 M^-1 L_p``; moving: every step)
+- ``stage_cache``    a fluid gradient pass + the facet relation
+- ``fluid_stage``    a fluid flux pass (rates with the interface velocity given)
+- ``solid_micro``    the solid's micro-steps with their multiplier solves (GC), or the free
+                     micro-steps (MGC), or the two Newmark stages (same-step)
+- ``records``        the step's energy audit (energies, works, impulses, probes)
+
+The fluid-alone step of the same tank (``dam-break`` at the same ``dx``) is timed too, as the
+yardstick of issue "the coupled step at the fluid's cost".
+
+    python benchmarks/coupled_profile.py           # -> benchmarks/results/coupled_profile.json
+    python benchmarks/coupled_profile.py --smoke   # tiny, JSON to a temporary directory
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import jax
+
+jax.config.update("jax_enable_x64", True)
+import jax.numpy as jnp  # noqa: E402
+
+HERE = Path(__file__).resolve().parent
+
+
+def _time(fn, args, repeat: int) -> float:
+    """Median wall time (s) of ``fn(*args)`` after a compile call."""
+    jax.block_until_ready(fn(*args))
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        jax.block_until_ready(fn(*args))
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts)
+
+
+def _net(fn, args, repeat: int, empty=None) -> float:
+    """Time (s) of one evaluation of ``fn(*args)``: ``repeat`` evaluations inside one compiled
+    loop, each made to depend on the last (every floating input array is shifted by ``0 x``
+    the running sum, so that the compiler cannot hoist the part out of the loop), no dispatch."""
+
+    def shift(a, acc):
+        if isinstance(a, jax.Array) and a.ndim >= 1 and jnp.issubdtype(a.dtype, jnp.floating):
+            return a + (0.0 * acc).astype(a.dtype)
+        return a  # scalars (time steps, parameters) and integers as they are
+
+    def shifted(args, acc):
+        return jax.tree.map(lambda a: shift(a, acc), args)
+
+    @jax.jit
+    def loop(*args):
+        def body(i, acc):
+            out = fn(*shifted(args, acc))
+            leaf = jax.tree.leaves(out)[0]
+            return acc + jnp.sum(leaf).astype(acc.dtype)
+
+        return jax.lax.fori_loop(0, repeat, body, jnp.zeros((), jnp.float64))
+
+    return _time(loop, args, 3) / repeat
+
+
+def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> dict:
+    from jaxfsi import simulate as sim
+    from jaxfsi.coupling import system as sy
+    from jaxfsi.coupling.moving import MovingInterface
+    from jaxfsi.coupling.schemes.gc import GC
+    from jaxfsi.coupling.schemes.mgc import MGC, micro_steps
+    from jaxfsi.coupling.schemes.same_step import SameStep
+    from jaxfsi.hostloop import CHUNK_ROWS
+    from jaxfsi.scenes.params import unflatten
+    from jaxfsi.scenes.registry import get
+    from jaxfsi.solid import newmark
+
+    scene = get(name)
+    params = unflatten(scene.params, sets)
+    model, scheme, f0, s0 = scene.build(params)
+    aux, st, _ = sim._coupled_start(model, scheme, f0, s0)
+    st, _ = sim._coupled_chunk(model, scheme, aux, st, jnp.int32(warm_steps), length=CHUNK_ROWS)
+    moving = isinstance(scheme, MovingInterface)
+    inner = scheme.inner if moving else scheme
+
+    # the whole macro step: the host loop's compiled chunk, all rows steps
+    n = CHUNK_ROWS
+    t_chunk = _time(
+        lambda: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(n), length=n), (), max(2, repeat // 10)
+    )
+    parts, counts = {}, {}
+    now = model
+    if moving:
+        lists = jax.jit(lambda sch, m, s: sch.refreshed(m, s))(scheme, model, st)
+        parts["list_refresh"] = _net(
+            jax.jit(lambda sch, m, s: sch.refreshed(m, s).pairs.idx), (scheme, model, st), repeat
+        )
+        geo = jax.jit(lambda sch, m, u, ls: sch.current(m, u, ls))
+        now = geo(scheme, model, st.solid.u, lists)
+        parts["geometry"] = _net(
+            jax.jit(lambda sch, m, u, ls: sch.current(m, u, ls).interface.normals),
+            (scheme, model, st.solid.u, lists),
+            repeat,
+        )
+        parts["prepare"] = _net(jax.jit(lambda sch, m: sch.prepare(m)), (inner, now), repeat)
+        counts.update(list_refresh=1, geometry=1, prepare=1)
+    cache_fn = jax.jit(lambda m, f, u: sy.stage_cache(m, f, u))
+    parts["stage_cache"] = _net(cache_fn, (now, st.fluid, st.solid.u), repeat)
+    v = now.interface.B(st.solid.v)
+    rates_fn = jax.jit(lambda m, f, c, v: sy.fluid_rates(m, f, c, v)[0].mv)
+    parts["fluid_stage"] = _net(rates_fn, (now, st.fluid, st.cache, v), repeat)
+    counts["fluid_stage"] = 2
+    counts["stage_cache"] = 3 if moving else 2
+    iface, _, _ = now.slices()
+    K, g = st.cache.relation.K[iface], st.cache.relation.g[iface]
+    if isinstance(inner, GC):
+        a = inner.prepare(now)
+
+        def micro(m, s, K, g):
+            from jaxfsi.coupling.interface import solve_multiplier
+
+            def body(c, _):
+                pre = newmark.predict(m.solid, c, inner.dt_s)
+                lam = solve_multiplier(K, g, m.interface.B(pre.v_free), a.C)
+                return newmark.correct(m.solid, c, pre, inner.dt_s, m.interface.Lp(lam, c.u.shape[0])), lam
+
+            return jax.lax.scan(body, s, None, length=inner.m_ratio)[0].u
+
+        parts["solid_micro"] = _net(jax.jit(micro), (now, st.solid, K, g), repeat)
+    elif isinstance(inner, MGC):
+        zero = jnp.zeros(now.n_interface, st.solid.u.dtype)
+        fn = jax.jit(lambda m, s, z: micro_steps(m, s, z, inner.dt_s, inner.m_ratio).u)
+        parts["solid_micro"] = _net(fn, (now, st.solid, zero), repeat)
+    elif isinstance(inner, SameStep):
+
+        def stages(m, s):
+            a = newmark.predict(m.solid, s, 0.5 * inner.dt)
+            b = newmark.predict(m.solid, s, inner.dt)
+            return a.u + b.u
+
+        parts["solid_micro"] = _net(jax.jit(stages), (now, st.solid), repeat)
+    counts["solid_micro"] = 1
+
+    def records(sch, m, s):
+        zero = jnp.zeros((), s.solid.u.dtype)
+        zd = jnp.zeros(s.fluid.x.shape[1], s.solid.u.dtype)
+        side = {"work_fluid": zero, "work_walls": zero, "wall_impulse": zd, "interface_impulse_fluid": zd}
+        return sch.record_from(m, s, side, lam=s.lam, p_end=s.lam, work_solid=zero, impulse_solid=zd).fluid_kinetic
+
+    parts["records"] = _net(jax.jit(records), (inner, now, st), repeat)
+    counts["records"] = 1
+    parts_per_step = {k: parts[k] * counts[k] for k in parts}
+    step = t_chunk / n
+    return {
+        "scene": name,
+        "overrides": sets,
+        "scheme": scheme.name,
+        "m": scheme.m,
+        "particles": int(f0.x.shape[0]),
+        "solid_nodes": int(s0.u.shape[0]),
+        "macro_step_s": step,
+        "part_once_s": parts,
+        "per_macro_step": counts,
+        "part_per_step_s": parts_per_step,
+        "parts_sum_s": sum(parts_per_step.values()),
+        "other_s": step - sum(parts_per_step.values()),
+        "share_of_step": {
+            **{k: v / step for k, v in parts_per_step.items()},
+            "other": 1 - sum(parts_per_step.values()) / step,
+        },
+    }
+
+
+def profile_fluid(sets: dict, repeat: int) -> dict:
+    from jaxfsi import simulate as sim
+    from jaxfsi.hostloop import CHUNK_ROWS
+    from jaxfsi.scenes.params import unflatten
+    from jaxfsi.scenes.registry import get
+
+    scene = get("dam-break")
+    params = unflatten(scene.params, sets)
+    model, cfg, f0 = scene.build(params)
+    mon = scene.monitor(params)
+    st, _ = sim._flow_start(model, cfg, mon, f0)
+    n = CHUNK_ROWS
+    t = _time(lambda: sim._flow_chunk(model, cfg, mon, st, jnp.int32(n), length=n), (), max(2, repeat // 10))
+    return {"scene": "dam-break", "overrides": sets, "particles": int(f0.x.shape[0]), "step_s": t / n}
+
+
+CASES = {
+    "shock-1d same-step (200 particles, 1000 elements)": ("shock-1d", {"fluid.particles": 200, "solid.elements": 1000}),
+    "shock-1d MGC m = 14": ("shock-1d", {"fluid.particles": 200, "solid.elements": 1000, "scheme": "mgc", "m": 14}),
+    "shock-1d GC m = 14": ("shock-1d", {"fluid.particles": 200, "solid.elements": 1000, "scheme": "gc", "m": 14}),
+    "dam-break-elastic-wall GC (defaults)": ("dam-break-elastic-wall", {"precision": "float32"}),
+    "dam-break-elastic-wall same-step": ("dam-break-elastic-wall", {"precision": "float32", "scheme": "same-step"}),
+}
+FLUID = {"fluid.dx": 0.004, "precision": "float32"}
+SMOKE = {
+    "shock-1d MGC m = 4 (smoke)": ("shock-1d", {"fluid.particles": 100, "solid.elements": 40, "scheme": "mgc", "m": 4})
+}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--smoke", action="store_true", help="one tiny case; JSON to a temporary directory")
+    ap.add_argument("--repeat", type=int, default=30)
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args(argv)
+    cases = SMOKE if args.smoke else CASES
+    repeat = 5 if args.smoke else args.repeat
+    rows = {}
+    for label, (name, sets) in cases.items():
+        r = profile_coupled(name, sets, repeat)
+        rows[label] = r
+        shares = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["share_of_step"].items())
+        print(f"{label}: {1e3 * r['macro_step_s']:.3f} ms per macro step; {shares}", flush=True)
+    doc = {"what": "parts of a coupled macro step, each compiled and timed alone", "cases": rows}
+    if not args.smoke:
+        doc["fluid_alone"] = profile_fluid(FLUID, repeat)
+        print(f"dam-break alone at dx = 4 mm: {1e3 * doc['fluid_alone']['step_s']:.3f} ms per step")
+    doc.update(machine=f"{os.cpu_count()} CPUs", jax_version=jax.__version__, date=time.strftime("%Y-%m-%d"))
+    out = Path(args.out) if args.out else None
+    if out is None:
+        out = (
+            Path(tempfile.mkdtemp()) / "coupled_profile.json"
+            if args.smoke
+            else HERE / "results" / "coupled_profile.json"
+        )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(doc, indent=2))
+    print(f"wrote {out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
