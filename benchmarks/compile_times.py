@@ -66,9 +66,18 @@ def hlo_ops(name: str, params) -> int:
 
 
 def child(name: str, sets: dict, ops: bool) -> dict:
+    import collections
+
     import jax
 
     jax.config.update("jax_enable_x64", True)
+    by_name: dict[str, float] = collections.defaultdict(float)
+
+    def on(event, duration, **kw):
+        if event.startswith("/jax/core/compile/"):
+            by_name[str(kw.get("fun_name", "?")).removeprefix("jit(").removesuffix(")")] += duration
+
+    jax.monitoring.register_event_duration_secs_listener(on)
     from jaxfsi.runner import run_scene
     from jaxfsi.scenes.params import unflatten
     from jaxfsi.scenes.registry import get
@@ -86,6 +95,9 @@ def child(name: str, sets: dict, ops: bool) -> dict:
         "compile_cache": s["compile_cache"],
         "backend_compiles": s["backend_compiles"],
     }
+    top = sorted(by_name.items(), key=lambda kv: -kv[1])
+    res["compile_by_function_s"] = {k: round(v, 3) for k, v in top[:8]}
+    res["compile_rest_s"] = round(sum(v for _, v in top[8:]), 3)
     if ops:
         res["hlo_ops"] = hlo_ops(name, params)
     return res
@@ -129,6 +141,9 @@ def main(argv=None) -> int:
             "warm_compile_s": warm["compile_time_s"],
             "warm_cache": warm["compile_cache"],
             "backend_compiles": cold["backend_compiles"],
+            "cold_compile_by_function_s": cold["compile_by_function_s"],
+            "cold_compile_rest_s": cold["compile_rest_s"],
+            "warm_compile_by_function_s": warm["compile_by_function_s"],
             "hlo_ops_step_chunk": cold["hlo_ops"],
             "time_per_step_s": {"cold_process": cold["time_per_step_s"], "warm_process": warm["time_per_step_s"]},
             "steps": cold["steps"],
