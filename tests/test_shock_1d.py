@@ -26,16 +26,21 @@ def paper_run():
 
 
 def test_paper_resolution_accuracy(paper_run):
-    """Interface displacement within 1 % (relative L2), pressure within 3 % (relative L1)."""
+    """Errors against the exact solution at 1.5x what is measured: interface displacement
+    0.327 % (relative L2), pressure 0.826 % (relative L1 of p); the pressure's departure from
+    p0 (relative L1 of p - p0, 8.56 %: the honest figure, the ringing of the lumped bar about
+    each plateau) and the interface velocity (relative L1, 9.03 %)."""
     p, r, _ = paper_run
     e = exact_errors(p, r)
-    assert e["displacement_l2"] < 0.01
-    assert e["pressure_l1"] < 0.03
+    assert e["displacement_l2"] < 0.005  # measured 0.00327
+    assert e["pressure_l1"] < 0.0125  # measured 0.00826
+    assert e["pressure_l1_perturbation"] < 0.13  # measured 0.0856
+    assert e["velocity_l1"] < 0.135  # measured 0.0903
     # the first plateau (0.1-0.35 ms; the lumped bar rings about it): 18 MPa and 4/3 m/s
     t = r["t"]
     plateau = (t > 0.1e-3) & (t < 0.35e-3)
-    assert r["p_interface"][plateau, 0].mean() == pytest.approx(18e6, rel=2e-3)
-    assert r["v_interface"][plateau, 0].mean() == pytest.approx(4.0 / 3.0, rel=5e-3)
+    assert r["p_interface"][plateau, 0].mean() == pytest.approx(18e6, rel=6e-4)  # measured +2.2e-4
+    assert r["v_interface"][plateau, 0].mean() == pytest.approx(4.0 / 3.0, rel=1e-3)  # measured +3.4e-4
 
 
 def test_paper_resolution_energy_never_rises(paper_run):
