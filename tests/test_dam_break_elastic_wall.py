@@ -3,9 +3,9 @@ needs (jaxfsi.coupling.moving): neighbour lists that follow the flow, interface 
 follow the deforming obstacle.
 
 The short runs here (float64, dx = 5 mm, 30 ms: the column's first collapse, before the surge
-reaches the obstacle) test the machinery; the comparison of the whole 0.4 s against the
-published curves is ``test_top_left_ux_against_the_published_curves`` (the scene as users run
-it) and benchmarks/dam_break_elastic_wall.py (all schemes, wall times).
+reaches the obstacle) test the machinery. The comparison of the whole 0.4 s against the
+published curves is not a test: it is benchmarks/dam_break_elastic_wall.py (all schemes, wall
+times; its smoke mode runs in tests/test_benchmarks_smoke.py).
 """
 
 import dataclasses
