@@ -138,7 +138,6 @@ def test_benchmark_smoke(script, tmp_path):
     else:
         target = ["--results", str(tmp_path)]
     real = BENCH / "results" / (name or script.replace(".py", ".json"))
-    before = real.stat().st_mtime_ns if real.exists() else None
     res = subprocess.run(
         [sys.executable, str(BENCH / script), "--smoke", *target],
         capture_output=True,
@@ -158,5 +157,5 @@ def test_benchmark_smoke(script, tmp_path):
             assert math.isfinite(v), f"{script}: {path} = {v!r}"
     if name is not None and script not in NO_SMOKE_FLAG:
         assert doc.get("smoke") is True, f"{script}: the JSON does not say it is a smoke run"
-    # the real results are left alone
-    assert (real.stat().st_mtime_ns if real.exists() else None) == before, f"{script} wrote over {real}"
+    # the real results are left alone (compared by content: a real run may write them meanwhile)
+    assert not real.exists() or real.read_text() != written.read_text(), f"{script} wrote over {real}"
