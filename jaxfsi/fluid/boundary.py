@@ -8,6 +8,7 @@ Facets are ordered ``[given | rigid | pressure]``.
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -97,6 +98,10 @@ def rk2_step(
     Lists built with padding (``nbr`` wider than ``state``) run the step on the padded state
     and return the real particles only (:mod:`jaxfsi.fluid.padding`)."""
     n = state.x.shape[0]
-    state = padding.pad_state(state, padding.width(nbr))
-    half = fr.advance(state, stage_rates(model, nbr, walls, state, slots)[0], 0.5 * dt)
-    return padding.trim_state(fr.advance(state, stage_rates(model, nbr, walls, half, slots)[0], dt), n)
+    y0 = padding.pad_state(state, padding.width(nbr))
+
+    def stage_k(k, y):  # k = 0: y = Y^n, returns the mid-point; k = 1: y = mid-point, returns Y^{n+1}
+        return fr.advance(y0, stage_rates(model, nbr, walls, y, slots)[0], jnp.where(k == 0, 0.5, 1.0) * dt)
+
+    # one traced copy of the stage (a loop of two) instead of two: half the program to compile
+    return padding.trim_state(jax.lax.fori_loop(0, 2, stage_k, y0), n)
