@@ -160,7 +160,8 @@ class CoupledProgram(ChunkProgram):
         return records_to_numpy(jax.device_get(records))
 
     def first_failure(self, recs):
-        return coupled_failure(recs, self.scale, self.blow_up)
+        # the call's own wall work counts (a run that starts at rest is driven by its walls)
+        return coupled_failure(recs, self.scale + float(np.nansum(np.abs(recs["work_walls"]))), self.blow_up)
 
     def accepted(self, recs):
         self.scale += float(np.nansum(np.abs(recs["work_walls"])))
