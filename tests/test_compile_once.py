@@ -58,9 +58,26 @@ def test_second_run_with_other_physical_values_compiles_nothing(name):
     s2, c2 = _run(name, second)
     assert s2.get("m") == s1.get("m")  # the structure is the same (m from the limits included)
     assert s2["steps"] != s1["steps"]  # another end time and step: the same programs
-    assert c1.backend_compiles >= 1  # the first run compiled (or loaded) its programs
+    # (the first run may compile nothing: earlier tests of this process built the same structure)
     assert c2.backend_compiles == 0, f"recompiled: {c2.names}"
     assert s2["backend_compiles"] == 0
+
+
+def test_the_meter_counts_compiles():
+    """The counter itself: a program never seen before is one backend compile, its second
+    call none."""
+    import jax
+    import jax.numpy as jnp
+
+    f = jax.jit(lambda x: jnp.sin(x) * 3.25 + 0.125)  # a new function object: a new program
+    x = jnp.arange(7.0)
+    y = (x + 1).block_until_ready()
+    with CompileMeter() as first:
+        f(x).block_until_ready()
+    with CompileMeter() as second:
+        f(y).block_until_ready()
+    assert first.stats.backend_compiles == 1 and first.stats.seconds > 0, first.stats
+    assert second.stats.backend_compiles == 0, second.stats
 
 
 def test_a_new_step_ratio_is_a_new_compile_of_the_chunk_only():
