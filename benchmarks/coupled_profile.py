@@ -68,9 +68,8 @@ def _net(fn, args, repeat: int, empty=None) -> float:
     @jax.jit
     def loop(*args):
         def body(i, acc):
-            out = fn(*shifted(args, acc))
-            leaf = jax.tree.leaves(out)[0]
-            return acc + jnp.sum(leaf).astype(acc.dtype)
+            out = fn(*shifted(args, acc))  # every output leaf is used: nothing of the part is dead code
+            return acc + sum(jnp.sum(leaf).astype(acc.dtype) for leaf in jax.tree.leaves(out))
 
         return jax.lax.fori_loop(0, repeat, body, jnp.zeros((), jnp.float64))
 
