@@ -24,11 +24,9 @@ jax.config.update("jax_enable_x64", True)
 #: in collection order, so longest first leaves neither worker with a long file at the end
 #: (longest-processing-time scheduling; measured: 962 / 964 s of tests per worker, wall time
 #: 997 -> 981 s against xdist's default order by number of tests). Files not listed follow,
-#: in their own order (test_compile_once.py among them: late, when the session's cache holds
-#: the programs of its first runs).
+#: in their own order.
 LONGEST_FIRST = (
     "test_multistep.py",
-    "test_benchmarks_smoke.py",  # ~300 s: 13 scripts in their own processes
     "test_gradients_1d.py",
     "test_fluid_2d_runs.py",
     "test_dam_break_elastic_wall.py",
@@ -40,7 +38,6 @@ LONGEST_FIRST = (
     "test_scenes_2d_io.py",
     "test_io_run.py",
     "test_gradients_2d.py",
-    "test_padding.py",
     "test_identify.py",
     "test_cells.py",
 )
