@@ -1,4 +1,5 @@
-"""Command line: ``jaxfsi run SCENE [--set name=value ...] [--out DIR]``, ``jaxfsi show SCENE``,
+"""Command line: ``jaxfsi run SCENE [--set name=value ...] [--out DIR]``, ``jaxfsi run SCENE
+--resume DIR [--set t_end=T]``, ``jaxfsi show SCENE``,
 ``jaxfsi list``, ``jaxfsi identify SCENE --data FILE.h5 --fit NAME[=GUESS] ...``.
 
 Bad parameters print one line on stderr and exit with status 2 (no traceback); a run that
@@ -27,6 +28,13 @@ def _parser() -> argparse.ArgumentParser:
         help="override a parameter (repeatable), e.g. --set solid.E=2e11",
     )
     run.add_argument("--out", default=None, help="output directory (default: runs/SCENE)")
+    run.add_argument(
+        "--resume",
+        default=None,
+        metavar="DIR",
+        help="continue the run in DIR from the last checkpoint of DIR/run.h5, with its parameters, "
+        "to its t_end or to the one given by --set t_end=T (nothing else may be set)",
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument("--no-plots", action="store_true", help="skip the figures")
     run.add_argument(
@@ -149,7 +157,10 @@ def main(argv: list[str] | None = None) -> int:
         scene = get(args.scene)
         if args.command == "identify":
             return _identify(args, scene)
-        params = apply_overrides(scene.params(), args.sets if args.command == "run" else [])
+        resume = args.resume if args.command == "run" else None
+        if resume is not None and args.out is not None and args.out != resume:
+            raise ValueError(f"--resume {resume} writes into {resume}; leave out --out (got --out {args.out})")
+        params = apply_overrides(scene.params(), args.sets if args.command == "run" and resume is None else [])
         if args.command == "show":
             rows = describe(params)
             w = max(len(r[0]) for r in rows)
@@ -157,7 +168,7 @@ def main(argv: list[str] | None = None) -> int:
             for name, value, unit, doc in rows:
                 print(f"{name:{w}s}  {value:>12s}  {unit:8s}  {doc}")
             return 0
-        from .runner import run_scene
+        from .runner import resume_scene, run_scene
 
         if scene.kind == "fluid":  # 2-D fluid scenes (still-tank, dam-break)
             figures = "series.png, energy.png, frame.png, run.gif"
@@ -169,11 +180,13 @@ def main(argv: list[str] | None = None) -> int:
                 figures += " and the scene's own figures"
         from .simulate import SimulationError
 
-        out = args.out or f"runs/{scene.name}"
+        out = resume or args.out or f"runs/{scene.name}"
+        kw = {"progress": not args.no_progress, "plots": not args.no_plots, "cache": not args.no_cache}
         try:
-            summary = run_scene(
-                scene.name, params, out, progress=not args.no_progress, plots=not args.no_plots, cache=not args.no_cache
-            )
+            if resume is not None:
+                summary = resume_scene(scene.name, out, args.sets, **kw)
+            else:
+                summary = run_scene(scene.name, params, out, **kw)
         except SimulationError as err:
             return _fail(f"{err} (partial results in {out}/run.h5)", 3)
     except ValueError as err:

@@ -11,6 +11,11 @@ carries and how to grow them. :func:`run_chunks` runs ``steps`` steps of it:
 - a NaN or blow-up stops the run with :class:`~jaxfsi.errors.SimulationError` naming the
   step and the subdomain, after ``on_chunk`` received the chunk's valid rows;
 - a progress bar on stderr for runs longer than a couple of seconds;
+- checkpoints: ``checkpoint(state, done, host)`` after every ``checkpoint_every`` kept chunks
+  and after the last one (``host``: :meth:`ChunkProgram.host_values`); a run given a
+  :class:`Restart` continues from such a checkpoint instead of its initial state, and runs on
+  exactly as the uninterrupted run would have (same compiled chunk, same state, same host
+  values);
 - timing: ``compile_time_s`` is compiling only (tracing, lowering, XLA, measured by
   :class:`~jaxfsi.compilation.CompileMeter`, wherever it happened), ``wall_time_s`` is the
   stepping of the chunks that were kept, ``rerun_time_s`` the stepping of chunks thrown away
@@ -79,13 +84,36 @@ class ChunkProgram(abc.ABC):
     def accepted(self, records: dict[str, np.ndarray]) -> None:  # noqa: B027 (optional hook)
         """Called with every chunk that was kept (e.g. to accumulate a blow-up scale)."""
 
+    def host_values(self) -> dict:
+        """What the program keeps on the host and a resumed run needs (plain JSON values:
+        a blow-up scale, the list capacities grown so far)."""
+        return {}
+
+    def restore(self, state, host: dict):  # noqa: B027 (optional hook)
+        """After :meth:`start`: take ``host`` (from :meth:`host_values`) and return ``state``
+        (the fresh initial state, whose structure the saved leaves go into) with the buffers
+        those values describe."""
+        return state
+
     initial_builds: int = 0  # list builds done by ``start``
+
+
+@dataclasses.dataclass(frozen=True)
+class Restart:
+    """Where a resumed run starts: ``done`` steps already run, the program's ``host`` values
+    then, and ``state(template)``: the saved state, its leaves put into ``template`` (the
+    fresh initial state after :meth:`ChunkProgram.restore`, so the structure is the code's)."""
+
+    done: int
+    host: dict
+    state: Callable[[object], object]
 
 
 @dataclasses.dataclass
 class LoopResult:
     """What :func:`run_chunks` returns. ``records``: every flattened record field, the initial
-    state first (``steps + 1`` rows). Times in s; ``compile`` the compile work seen."""
+    state first (``steps + 1`` rows; a resumed run: only the rows it ran). ``steps``: the steps
+    run by this call. Times in s; ``compile`` the compile work seen."""
 
     records: dict[str, np.ndarray]
     state: object
@@ -131,28 +159,43 @@ def run_chunks(
     on_chunk: Callable[[dict[str, np.ndarray], object], None] | None = None,
     progress: bool = True,
     label: str = "run",
+    restart: Restart | None = None,
+    checkpoint: Callable[[object, int, dict], None] | None = None,
+    checkpoint_every: int = 1,
 ) -> LoopResult:
-    """Run ``steps`` steps of ``program`` in chunks of ``chunk`` steps (default: all at once).
+    """Run ``program`` to step ``steps`` in chunks of ``chunk`` steps (default: all at once),
+    from its initial state or, given ``restart``, from step ``restart.done``.
 
     A chunk is what ``on_chunk`` sees (e.g. one snapshot each); it runs as calls of the one
     compiled program of ``rows`` rows, each checked for list overflow, NaN and blow-up.
-    ``on_chunk(records, state)`` gets the initial record first, then every chunk's records
-    and the state after it (and, before an error is raised, the valid rows of the failing
-    chunk with the state at its start).
+    ``on_chunk(records, state)`` gets the initial record first (not when restarting), then
+    every chunk's records and the state after it (and, before an error is raised, the valid
+    rows of the failing chunk with the state at its start). ``checkpoint(state, done, host)``
+    follows ``on_chunk`` after every ``checkpoint_every``-th chunk of this call and after the
+    last one (``checkpoint_every = 0``: never).
     """
     if steps < 1:
         raise ValueError(f"steps must be >= 1 (got {steps})")
     if rows < 1:
         raise ValueError(f"rows must be >= 1 (got {rows})")
-    chunk = max(1, min(chunk or steps, steps))
+    if checkpoint_every < 0:
+        raise ValueError(f"checkpoint_every must be >= 0 (got {checkpoint_every})")
+    first = restart.done if restart is not None else 0
+    if not 0 <= first < steps:
+        raise ValueError(f"a restart at step {first} of a run of {steps} steps has nothing to run")
+    chunk = max(1, min(chunk or steps, steps - first))
     with CompileMeter() as meter:
         state, rec0 = program.start()
-        if on_chunk:
-            on_chunk(rec0, state)
-        parts = [rec0]
-        done, builds, reallocs = 0, program.initial_builds, 0
+        if restart is None:
+            if on_chunk:
+                on_chunk(rec0, state)
+            parts = [rec0]
+        else:
+            state = restart.state(program.restore(state, restart.host))
+            parts = []
+        done, builds, reallocs, kept = first, program.initial_builds, 0, 0
         wall, rerun = 0.0, 0.0
-        bar = Progress(steps, label=label, enabled=progress)
+        bar = Progress(steps - first, label=label, enabled=progress)
         try:
             while done < steps:
                 length, start, got, k = min(chunk, steps - done), state, [], 0
@@ -189,12 +232,14 @@ def run_chunks(
                     program.accepted(recs)
                     state, k = new, k + n
                     got.append(recs)
-                    bar.update(done + k, f"t = {float(recs['t'][-1]):.4g} s")
+                    bar.update(done + k - first, f"t = {float(recs['t'][-1]):.4g} s")
                 recs = _concat(got)
-                done += length
+                done, kept = done + length, kept + 1
                 parts.append(recs)
                 if on_chunk:
                     on_chunk(recs, state)
+                if checkpoint and checkpoint_every and (kept % checkpoint_every == 0 or done == steps):
+                    checkpoint(state, done, program.host_values())
         finally:
             bar.close()
     stats = meter.stats
@@ -202,7 +247,7 @@ def run_chunks(
     return LoopResult(
         records=records,
         state=state,
-        steps=steps,
+        steps=steps - first,
         wall_time_s=max(wall, 0.0),
         compile_time_s=stats.seconds,
         rerun_time_s=max(rerun, 0.0),

@@ -9,31 +9,43 @@ Everything else is here, once: the chunking (one snapshot per chunk), the file's
 
 ``summary.json`` timings (s): ``compile_time_s`` (compiling only: tracing, lowering, XLA or
 a persistent-cache load), ``wall_time_s`` (stepping of the kept chunks), ``rerun_time_s``
-(stepping of chunks re-run after a neighbour list overflowed), ``compile_cache`` (``hit``,
-``miss`` or ``off``) and ``backend_compiles`` (programs compiled or loaded).
+(stepping of chunks re-run after a neighbour list overflowed), ``checkpoint_time_s`` (saving
+the state, ``checkpoints`` times), ``compile_cache`` (``hit``, ``miss`` or ``off``) and
+``backend_compiles`` (programs compiled or loaded).
+
+Resume (:func:`resume_scene`, ``jaxfsi run SCENE --resume DIR``): a run with an output
+directory saves its full state into ``run.h5`` every ``checkpoint_every`` chunks and after the
+last one (:mod:`jaxfsi.io.checkpoint`). A resumed run takes the file's parameters (only
+``t_end`` may change), drops the rows written after the checkpoint, and goes on from it with
+the same chunks, appending to the same series: it writes what the uninterrupted run would
+have written.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import platform
 import sys
+import time
 from pathlib import Path
 
+import h5py
 import jax
 import numpy as np
 
 from . import __version__
 from .compilation import CompileMeter, cache_status, enable_cache
-from .errors import SimulationError
+from .hostloop import Restart
+from .io import checkpoint
 from .io.hdf5 import RunWriter
 from .runner_coupled import CoupledRun, energy_series, momentum_series
 from .runner_fluid import FluidRun
-from .scenes.params import flatten
+from .scenes.params import CHECKPOINT_EVERY, apply_overrides, flatten, unflatten
 from .scenes.registry import get
 
-__all__ = ["run_scene", "energy_series", "momentum_series", "default_chunk"]
+__all__ = ["run_scene", "resume_scene", "energy_series", "momentum_series", "default_chunk"]
 
 #: rows of one compiled chunk when a run takes no snapshots
 MAX_CHUNK = 1000
@@ -68,15 +80,85 @@ def run_scene(
     ``run.gif`` (``None``: ``params.magnification`` where the scene's parameters have one,
     else automatic). ``cache``: use the persistent compilation cache
     (:func:`jaxfsi.compilation.enable_cache`: ``$JAXFSI_CACHE_DIR``, ``off`` to disable).
+    With ``out``, the state is saved every ``params.checkpoint_every`` chunks
+    (:func:`resume_scene` continues from it).
     Raises ``ValueError`` (bad parameters, before anything is compiled) or
     :class:`SimulationError` (NaN / blow-up; the files written so far stay readable).
     """
+    return _run(get(name), params, out, progress, plots, magnification, cache, None)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Resumed:
+    saved: checkpoint.Saved
+    chunk: int
+
+
+def resume_scene(
+    name: str,
+    out: str | Path,
+    sets: list[str] | tuple[str, ...] = (),
+    progress: bool = True,
+    plots: bool = True,
+    magnification: float | None = None,
+    cache: bool = True,
+) -> dict:
+    """Continue the run of scene ``name`` in ``out`` from the last checkpoint of its
+    ``run.h5``, to the ``t_end`` of ``sets`` (``["t_end=0.5"]``; default: the file's).
+    Returns the summary of the whole run (its timings: this call's).
+
+    The parameters are the file's; a setting that changes anything but ``t_end``, a file of
+    another scene or checkpoint layout, a damaged file, or a ``t_end`` the checkpoint has
+    already reached is a ``ValueError`` (:class:`~jaxfsi.io.checkpoint.CheckpointError`,
+    one line), before anything is compiled."""
     scene = get(name)
+    path = Path(out) / "run.h5"
+    where = str(path)
+    if not path.is_file():
+        raise checkpoint.CheckpointError(f"no run file {where} to resume")
+    try:
+        with h5py.File(path, "r") as f:
+            saved = checkpoint.read(f, scene.name, where)
+    except OSError as err:
+        detail = " ".join(str(err).split())
+        raise checkpoint.CheckpointError(f"{where} cannot be read (damaged?): {detail}") from None
+    given = saved.run["params"]
+    try:
+        params = unflatten(scene.params, given)
+    except (ValueError, TypeError) as err:
+        raise checkpoint.CheckpointError(f"{where}: its parameters do not fit this version ({err})") from None
+    wanted, before = apply_overrides(params, list(sets)), flatten(params)
+    changed = [k for k, v in flatten(wanted).items() if k != "t_end" and v != before.get(k)]
+    if changed:
+        raise ValueError(f"--resume: the parameters are those of {where}; only t_end may change (got {changed[0]})")
+    if wanted.t_end <= saved.t:
+        raise ValueError(_nothing_to_run(out, saved, wanted.t_end))
+    resumed = _Resumed(saved, int(saved.run["chunk"]))
+    return _run(scene, wanted, Path(out), progress, plots, magnification, cache, resumed)
+
+
+def _nothing_to_run(out, saved: checkpoint.Saved, t_end: float) -> str:
+    return (
+        f"the run in {out} is at t = {saved.t:.6g} s (step {saved.steps}); t_end = {t_end:g} s leaves nothing "
+        "to run (give --set t_end=LATER)"
+    )
+
+
+def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Resumed | None) -> dict:
+    name = scene.name
+    every = getattr(params, "checkpoint_every", CHECKPOINT_EVERY)
+    if not (isinstance(every, int) and every >= 0):
+        raise ValueError(f"checkpoint_every must be an integer >= 0 (got {every!r})")
     enable_cache(enabled=cache)
     with CompileMeter() as meter:
         run = (FluidRun if scene.kind == "fluid" else CoupledRun)(scene, params, magnification)
-        chunk = default_chunk(run.steps, run.n_snap)
         flat = flatten(params)
+        if resumed is None:
+            chunk = default_chunk(run.steps, run.n_snap)
+        else:
+            chunk, at = resumed.chunk, resumed.saved
+            if run.steps <= at.steps:
+                raise ValueError(_nothing_to_run(out, at, params.t_end))
         info = {"scene": name, **run.info(), "precision": scene.precision(params)}
         out = Path(out) if out is not None else None
         writer = None
@@ -89,33 +171,54 @@ def run_scene(
                 "jax_version": jax.__version__,
                 "numpy_version": np.__version__,
                 "python": platform.python_version(),
-                "command": " ".join(sys.argv),
             }
-            writer = RunWriter(out / "run.h5", attrs)
-            run.open(writer)
+            if resumed is None:
+                writer = RunWriter(out / "run.h5", {**attrs, "command": " ".join(sys.argv)})
+                run.open(writer)
+            else:
+                writer = RunWriter(out / "run.h5", {**attrs, "resume_command": " ".join(sys.argv)}, mode="r+")
+                writer.truncate(resumed.saved.rows)
+                run.resume(writer)
+        saving = {"seconds": 0.0, "count": 0}
 
         def on_chunk(recs, state):
             if writer is not None:
                 run.write_chunk(writer, recs, state)
 
+        def save(state, done, host):
+            t0 = time.perf_counter()
+            run_info = {"params": flat, "chunk": chunk}
+            checkpoint.write(writer.file, name, state, done, host, writer.rows(), run_info)
+            saving["seconds"] += time.perf_counter() - t0
+            saving["count"] += 1
+
+        kw = {"checkpoint": save if writer is not None else None, "checkpoint_every": every}
+        if resumed is not None:
+            at = resumed.saved
+            kw["restart"] = Restart(at.steps, at.host, lambda template: checkpoint.restored(template, at.leaves))
         try:
-            result = run.simulate(chunk, on_chunk, progress)
-        except SimulationError:
+            result = run.simulate(chunk, on_chunk, progress, **kw)
+        except BaseException:  # SimulationError, an interrupt: the file stays readable
             if writer is not None:
                 writer.close()
             raise
     stats = meter.stats
+    history = run.history(writer) if resumed is not None else None
     summary = {
         **info,
         "wall_time_s": result.wall_time_s,
         "compile_time_s": stats.seconds,
         "rerun_time_s": result.rerun_time_s,
+        "checkpoint_time_s": saving["seconds"],
+        "checkpoints": saving["count"],
         "compile_cache": cache_status(stats),
         "backend_compiles": stats.backend_compiles,
         "parameters": flat,
-        **run.results(result),
+        **run.results(result, history),
         "jaxfsi_version": __version__,
     }
+    if resumed is not None:
+        summary["resumed_from"] = {"t": resumed.saved.t, "step": resumed.saved.steps}
     summary = _finite(summary)
     if writer is not None:
         run.finish(writer, result)

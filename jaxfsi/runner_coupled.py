@@ -151,9 +151,28 @@ class CoupledRun:
                 {"cells": f"each {type(self.model.solid.mesh.element).__name__} split into 4-node quadrilaterals"},
             )
 
-    def simulate(self, chunk: int, on_chunk, progress: bool) -> RunOutput:
+    def resume(self, writer: RunWriter) -> None:
+        """Go on with a run file cut back to its checkpoint: the cumulative energies from its
+        last rows, the 2-D frames from its snapshots."""
+        f = writer.file
+        self.cumulative = {
+            "interface": float(f["energy/interface_cumulative"][-1]),
+            "walls": float(f["energy/walls_work_cumulative"][-1]),
+        }
+        if self.two_d and self.n_snap:
+            snap = f["snapshots"]
+            for k, t in enumerate(snap["t"][:]):
+                stress = snap[f"solid/{FRAME_STRESS}"][k]
+                self.frames.append((float(t), snap["fluid/x"][k], snap["fluid/p"][k], snap["solid/u"][k], stress))
+
+    def history(self, writer: RunWriter) -> dict[str, dict[str, np.ndarray]]:
+        """The whole run's series and energies as written (a resumed run's summary)."""
+        return {g: {k: v[:] for k, v in writer.file[g].items()} for g in ("series", "energy")}
+
+    def simulate(self, chunk: int, on_chunk, progress: bool, **kw) -> RunOutput:
+        """``kw``: restart, checkpoint, checkpoint_every (:func:`jaxfsi.simulate.simulate`)."""
         args = (self.model, self.scheme, self.fluid0, self.solid0, self.steps)
-        return simulate(*args, chunk=chunk, on_chunk=on_chunk, progress=progress, label=self.scene.name)
+        return simulate(*args, chunk=chunk, on_chunk=on_chunk, progress=progress, label=self.scene.name, **kw)
 
     def _energy_chunk(self, recs) -> dict:
         """:func:`energy_series` of one chunk, its cumulative columns continued from the last."""
@@ -178,17 +197,23 @@ class CoupledRun:
                 f, s = fields["fluid"], fields["solid"]
                 self.frames.append((t, f["x"], f["p"], s["u"], s[FRAME_STRESS]))
 
-    def results(self, result: RunOutput) -> dict:
-        """The summary's errors, energy and checks; keeps the series for :meth:`finish`."""
+    def results(self, result: RunOutput, history: dict | None = None) -> dict:
+        """The summary's errors, energy and checks; keeps the series for :meth:`finish`.
+        ``history``: the whole run's written series (:meth:`history`) where ``result`` holds
+        only the rows of a resumed run."""
         scene, params, r = self.scene, self.params, result.records
-        self.series = scene.monitors(r)
-        self.energy = energy_series(r)
-        self.ref = scene.reference_series(params, r["t"]) if scene.reference_series else None
+        if history is None:
+            self.t, self.series, self.energy = r["t"], scene.monitors(r), energy_series(r)
+        else:
+            self.t = history["series"]["t"]
+            self.series = {k: v for k, v in history["series"].items() if k != "t"}
+            self.energy = history["energy"]
+        self.ref = scene.reference_series(params, self.t) if scene.reference_series else None
         errs = scene.errors(params, self.series, self.ref) if (self.ref is not None and scene.errors) else {}
         total = self.energy["total_closed"]
         e0 = float(total[0])
         out = {
-            "time_per_step_s": result.wall_time_s / self.steps,
+            "time_per_step_s": result.wall_time_s / max(result.steps, 1),
             "errors": errs,
             "energy": {
                 "initial_J": e0,
@@ -204,14 +229,14 @@ class CoupledRun:
 
     def finish(self, writer: RunWriter, result: RunOutput) -> None:
         if self.ref is not None:
-            writer.write("reference", {"t": result.records["t"], **self.ref}, {"kind": "exact"})
+            writer.write("reference", {"t": self.t, **self.ref}, {"kind": "exact"})
 
     def after_close(self, out: Path) -> None:
         if self.two_d and self.n_snap:
             write_xdmf(out / "run.h5")  # ParaView: particles and the mesh as a time series
 
     def figures(self, out: Path, result: RunOutput) -> None:
-        name, scheme, t = self.scene.name, self.scheme, result.records["t"]
+        name, scheme, t = self.scene.name, self.scheme, self.t
         plot_series(t, self.series, self.ref, out / "interface.png", title=f"{name}: {scheme.name}, m = {scheme.m}")
         plot_energy(self.energy, out / "energy.png", title=f"{name}: energy audit ({scheme.name})")
         if self.two_d and self.frames:

@@ -120,11 +120,28 @@ class FluidRun:
     def open(self, writer: RunWriter) -> None:
         pass
 
-    def simulate(self, chunk: int, on_chunk, progress: bool) -> FlowOutput:
+    def resume(self, writer: RunWriter) -> None:
+        """Go on with a run file cut back to its checkpoint: the frames from its snapshots."""
+        if self.n_snap:
+            snap = writer.file["snapshots"]
+            for k, t in enumerate(snap["t"][:]):
+                self.frames.append((float(t), snap["fluid/x"][k], snap["fluid/p"][k]))
+
+    def history(self, writer: RunWriter) -> dict[str, np.ndarray]:
+        """The whole run's records as written (a resumed run's summary): the file's series,
+        energies and momentum are a partition of them (less ``total``)."""
+        f = writer.file
+        rows = {k: v[:] for k, v in f["series"].items()}
+        rows.update({k: f["energy"][k][:] for k in ("kinetic", "internal", "potential")})
+        rows.update({k: v[:] for k, v in f["momentum"].items()})
+        return rows
+
+    def simulate(self, chunk: int, on_chunk, progress: bool, **kw) -> FlowOutput:
+        """``kw``: restart, checkpoint, checkpoint_every (:func:`jaxfsi.simulate.simulate_flow`)."""
         scene, params = self.scene, self.params
         monitor = scene.monitor(params) if scene.monitor else None
         args = (self.model, self.cfg, self.fluid0, self.steps)
-        kw = {"on_chunk": on_chunk, "progress": progress, "label": scene.name}
+        kw = {"on_chunk": on_chunk, "progress": progress, "label": scene.name, **kw}
         return simulate_flow(*args, chunk=chunk, monitor=monitor, **kw)
 
     def write_chunk(self, writer: RunWriter, recs, state) -> None:
@@ -138,8 +155,11 @@ class FluidRun:
             writer.snapshot(t, fields)
             self.frames.append((t, fields["fluid"]["x"], fields["fluid"]["p"]))
 
-    def results(self, result: FlowOutput) -> dict:
-        scene, params, r = self.scene, self.params, result.records
+    def results(self, result: FlowOutput, history: dict | None = None) -> dict:
+        """The summary's part of the run; ``history``: the whole run's records where ``result``
+        holds only those of a resumed run (:meth:`history`)."""
+        scene, params = self.scene, self.params
+        r = self.records = result.records if history is None else history
         self.series = monitored_series(r)
         self.energy = energy_series(r)
         errs = dict(scene.check(params, self.model, result.state.fluid)) if scene.check else {}
@@ -151,7 +171,7 @@ class FluidRun:
         cap = result.cfg
         n = int(self.fluid0.x.shape[0])
         return {
-            "particle_steps_per_s": n * self.steps / result.wall_time_s if result.wall_time_s > 0 else None,
+            "particle_steps_per_s": n * result.steps / result.wall_time_s if result.wall_time_s > 0 else None,
             "neighbours": {
                 "builds": result.builds,
                 "reallocations": result.reallocations,
@@ -177,7 +197,7 @@ class FluidRun:
             big_t, big_z = martin_moyce.data()
             writer.write(
                 "reference",
-                {"t": result.records["t"], **self.ref, "data_T": big_t, "data_Z": big_z},
+                {"t": self.records["t"], **self.ref, "data_T": big_t, "data_Z": big_z},
                 {"kind": "experiment", "source": "Martin & Moyce 1952, n^2 = 2 (T = t sqrt(2 g / a), Z = z / a)"},
             )
 
@@ -188,6 +208,6 @@ class FluidRun:
         final = result.state.fluid
         x_final = np.asarray(final.x)
         p_final = np.asarray(self.model.fluid.eos.pressure(final.rho))
-        r = result.records
+        r = self.records
         args = (self.scene.name, self.params, self.scene, self.model, r, self.series, self.energy, self.frames)
         _figures(*args, (x_final, p_final), out)

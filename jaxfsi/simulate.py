@@ -27,7 +27,7 @@ from .coupling.system import CoupledModel, CoupledState, StepRecord
 from .errors import SimulationError
 from .fluid import flow, verlet
 from .fluid.state import FluidState
-from .hostloop import CHUNK_ROWS, ChunkProgram, Failure, run_chunks
+from .hostloop import CHUNK_ROWS, ChunkProgram, Failure, Restart, run_chunks
 from .scan import masked_scan
 
 __all__ = ["RunOutput", "FlowOutput", "SimulationError", "simulate", "simulate_flow", "records_to_numpy"]
@@ -87,6 +87,19 @@ def _status(lists: verlet.NeighbourLists) -> verlet.NeighbourLists:
 
 def _clear(state):
     return eqx.tree_at(lambda s: s.lists, state, verlet.clear_flags(state.lists))
+
+
+#: the list capacities of a search configuration (static fields: a resumed run must use the
+#: ones its checkpoint was written with, grown or not)
+CAPACITIES = ("capacity", "cell_capacity", "facet_capacity", "facet_cell_capacity", "row_capacity")
+
+
+def capacities(cfg: verlet.SearchConfig | None) -> dict[str, int] | None:
+    return None if cfg is None else {k: int(getattr(cfg, k)) for k in CAPACITIES}
+
+
+def with_capacities(cfg: verlet.SearchConfig, caps: dict[str, int]) -> verlet.SearchConfig:
+    return dataclasses.replace(cfg, **{k: int(caps[k]) for k in CAPACITIES})
 
 
 # --- coupled runs ---------------------------------------------------------------------
@@ -176,12 +189,23 @@ class CoupledProgram(ChunkProgram):
         self.scheme = self.scheme.grown(lists)
         return _coupled_rebuilt(self.model, self.scheme, state)
 
+    def host_values(self) -> dict:
+        return {"scale": self.scale, "capacities": capacities(getattr(self.scheme, "search", None))}
+
+    def restore(self, state, host):
+        self.scale = float(host["scale"])
+        caps = host.get("capacities")
+        if caps is not None and caps != capacities(self.scheme.search):
+            self.scheme = dataclasses.replace(self.scheme, search=with_capacities(self.scheme.search, caps))
+            state = _coupled_rebuilt(self.model, self.scheme, state)
+        return state
+
 
 @dataclasses.dataclass
 class RunOutput:
-    records: dict[str, np.ndarray]  # every StepRecord field, initial state first (steps + 1 rows)
+    records: dict[str, np.ndarray]  # every StepRecord field, initial state first (steps + 1 rows; resumed: new rows)
     state: CoupledState
-    steps: int
+    steps: int  # steps run by this call
     wall_time_s: float  # stepping of the kept chunks (no compile, no re-runs)
     compile_time_s: float  # compiling only
     rerun_time_s: float = 0.0  # stepping of chunks re-run after a list overflow
@@ -204,6 +228,9 @@ def simulate(
     progress: bool = True,
     label: str = "run",
     blow_up: float = 100.0,
+    restart: Restart | None = None,
+    checkpoint=None,
+    checkpoint_every: int = 1,
 ) -> RunOutput:
     """Run ``steps`` macro steps of ``scheme`` from the initial fluid and solid states, in
     chunks of ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
@@ -211,14 +238,17 @@ def simulate(
     ``on_chunk(records, state)`` is called with the initial record first, then after every
     chunk with that chunk's valid records (before any error is raised), e.g. to write them.
     A NaN, or a total energy above ``blow_up`` x its initial scale, raises
-    :class:`SimulationError` naming the step and the subdomain.
+    :class:`SimulationError` naming the step and the subdomain. ``restart``, ``checkpoint``
+    and ``checkpoint_every``: continue from a saved state, save it
+    (:func:`jaxfsi.hostloop.run_chunks`); ``steps`` is then the run's last step.
     """
     program = CoupledProgram(model, scheme, fluid0, solid0, blow_up)
-    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label)
+    kw = {"restart": restart, "checkpoint": checkpoint, "checkpoint_every": checkpoint_every}
+    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label, **kw)
     return RunOutput(
         records=out.records,
         state=out.state,
-        steps=steps,
+        steps=out.steps,
         wall_time_s=out.wall_time_s,
         compile_time_s=out.compile_time_s,
         rerun_time_s=out.rerun_time_s,
@@ -276,13 +306,24 @@ class FlowProgram(ChunkProgram):
         fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
         return eqx.tree_at(lambda s: s.lists, state, fresh)
 
+    def host_values(self) -> dict:
+        return {"e0": self.e0, "scale": self.scale, "capacities": capacities(self.cfg)}
+
+    def restore(self, state, host):
+        self.e0, self.scale = float(host["e0"]), float(host["scale"])
+        if host["capacities"] != capacities(self.cfg):
+            self.cfg = with_capacities(self.cfg, host["capacities"])
+            fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
+            state = eqx.tree_at(lambda s: s.lists, state, fresh)
+        return state
+
 
 @dataclasses.dataclass
 class FlowOutput:
     records: dict[str, np.ndarray]  # flat series (initial state first): t, kinetic, ..., monitors
     state: flow.FlowState
     cfg: verlet.SearchConfig  # the capacities finally used
-    steps: int
+    steps: int  # steps run by this call
     wall_time_s: float  # stepping of the kept chunks (no compile, no re-runs)
     compile_time_s: float  # compiling only
     builds: int  # neighbour-list builds over the run
@@ -304,6 +345,9 @@ def simulate_flow(
     progress: bool = True,
     label: str = "fluid",
     blow_up: float = 100.0,
+    restart: Restart | None = None,
+    checkpoint=None,
+    checkpoint_every: int = 1,
 ) -> FlowOutput:
     """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``, in chunks of
     ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
@@ -312,15 +356,17 @@ def simulate_flow(
     an equinox module whose fields are traced, so a scene's monitor with other values does
     not recompile). A chunk whose lists overflowed is re-run from its start with the grown
     capacities. NaN, a blow-up, or a particle outside the grid box raises
-    :class:`SimulationError` naming the step.
+    :class:`SimulationError` naming the step. ``restart``, ``checkpoint``, ``checkpoint_every``:
+    as for :func:`simulate`.
     """
     program = FlowProgram(model, cfg, fluid0, monitor, blow_up)
-    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label)
+    kw = {"restart": restart, "checkpoint": checkpoint, "checkpoint_every": checkpoint_every}
+    out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label, **kw)
     return FlowOutput(
         records=out.records,
         state=out.state,
         cfg=program.cfg,
-        steps=steps,
+        steps=out.steps,
         wall_time_s=out.wall_time_s,
         compile_time_s=out.compile_time_s,
         builds=out.builds,

@@ -8,6 +8,7 @@ Layout::
     /energy/t        (n,) s, and fluid_kinetic, ..., total (J)
     /snapshots/t     (k,) s; /snapshots/<subdomain>/<field> (k, ...)
     /reference/...   exact solution on /series/t where the scene has one
+    /checkpoint/...  the last complete state, for resuming (:mod:`jaxfsi.io.checkpoint`)
 """
 
 from __future__ import annotations
@@ -26,12 +27,16 @@ def _attr(value):
 
 
 class RunWriter:
-    """Incremental writer. Use as a context manager; :meth:`append` and :meth:`snapshot` flush."""
+    """Incremental writer. Use as a context manager; :meth:`append` and :meth:`snapshot` flush.
+    ``mode="w"`` starts a new file; ``"r+"`` goes on with an existing one (a resumed run:
+    ``attrs`` updates its attributes)."""
 
-    def __init__(self, path: str | Path, attrs: dict):
+    def __init__(self, path: str | Path, attrs: dict, mode: str = "w"):
+        if mode not in ("w", "r+"):
+            raise ValueError(f"mode must be 'w' or 'r+' (got {mode!r})")
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.file = h5py.File(self.path, "w")
+        self.file = h5py.File(self.path, mode)
         for k, v in attrs.items():
             self.file.attrs[k] = _attr(v)
 
@@ -69,6 +74,33 @@ class RunWriter:
         for sub, group in fields.items():
             for name, data in group.items():
                 self._append(f"snapshots/{sub}", name, np.asarray(data)[None])
+        self.file.flush()
+
+    def _appended(self) -> dict[str, h5py.Dataset]:
+        """Every dataset written by :meth:`append` or :meth:`snapshot` (growable along axis 0)."""
+        found = {}
+
+        def visit(name, obj):
+            if name.startswith("checkpoint/") or not isinstance(obj, h5py.Dataset):
+                return
+            if obj.maxshape and obj.maxshape[0] is None:
+                found[name] = obj
+
+        self.file.visititems(visit)
+        return found
+
+    def rows(self) -> dict[str, int]:
+        """Rows of every appended dataset now (what a checkpoint records)."""
+        return {name: int(ds.shape[0]) for name, ds in self._appended().items()}
+
+    def truncate(self, rows: dict[str, int]) -> None:
+        """Back to ``rows`` (from :meth:`rows`): rows appended later are dropped, datasets
+        created later deleted."""
+        for name, ds in self._appended().items():
+            if name in rows:
+                ds.resize(rows[name], axis=0)
+            else:
+                del self.file[name]
         self.file.flush()
 
     def write(self, group: str, columns: dict[str, np.ndarray], attrs: dict | None = None) -> None:

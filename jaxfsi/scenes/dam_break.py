@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..reference import martin_moyce
-from .params import Precision, param
+from .params import Precision, checkpoint_param, param
 from .tank_2d import Fluid2DParams, TankParams, build_flow, fluid_group, n_steps, tank_group, validate_fluid
 
 NAME = "dam-break"
@@ -31,6 +31,7 @@ class DamBreakParams:
     column_height: float = param(0.292, "m", "initial column height (2a for Martin & Moyce)")
     t_end: float = param(0.3, "s", "physical time (T = 3 at 0.259 s for a = 0.146 m)")
     snapshots: int = param(20, "-", "number of particle snapshots written (frames of the GIF)")
+    checkpoint_every: int = checkpoint_param()
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
 
 

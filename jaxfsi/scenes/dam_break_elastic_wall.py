@@ -49,7 +49,16 @@ from ..fluid.cells import make_grid
 from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets
 from ..reference import elastic_wall
 from . import hydrostatic_plate
-from .params import Precision, SchemeKind, check_run_options, group, param, require_choice, require_positive
+from .params import (
+    Precision,
+    SchemeKind,
+    check_run_options,
+    checkpoint_param,
+    group,
+    param,
+    require_choice,
+    require_positive,
+)
 from .steps import solid_finer_steps
 from .tank_2d import (
     FLUID_CFL_LIMIT,
@@ -108,6 +117,7 @@ class DamBreakElasticWallParams:
     )
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision")
     snapshots: int = param(40, "-", "number of field snapshots written over the run (frames of the GIF)")
+    checkpoint_every: int = checkpoint_param()
 
 
 # --- validation and time steps --------------------------------------------------------------

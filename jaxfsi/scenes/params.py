@@ -21,6 +21,20 @@ def param(default, unit: str = "-", doc: str = "", choices: tuple | None = None,
     return dataclasses.field(default=default, metadata=meta, **kw)
 
 
+#: default of every scene's ``checkpoint_every`` (chunks)
+CHECKPOINT_EVERY = 1
+
+
+def checkpoint_param():
+    """The ``checkpoint_every`` field of a scene's parameters (one declaration for all)."""
+    return param(
+        CHECKPOINT_EVERY,
+        "chunks",
+        "save the full state into run.h5 every this many chunks and at the end, for "
+        "`jaxfsi run SCENE --resume DIR` (0: never)",
+    )
+
+
 def group(factory):
     """A nested parameter group."""
     return dataclasses.field(default_factory=factory, metadata={"group": True})

@@ -33,7 +33,7 @@ from ..coupling import (
 )
 from ..fluid.boundary import FluidWalls
 from ..reference.acoustic_1d import Acoustic1D, LoadKind
-from .params import Precision, SchemeKind, group, param, require_positive, require_x64
+from .params import Precision, SchemeKind, checkpoint_param, group, param, require_positive, require_x64
 
 NAME = "shock-1d"
 
@@ -122,6 +122,7 @@ class Shock1DParams:
     )
     precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
     snapshots: int = param(20, "-", "number of field snapshots written over the run")
+    checkpoint_every: int = checkpoint_param()
 
 
 def smoothing_length(p: Shock1DParams) -> float:

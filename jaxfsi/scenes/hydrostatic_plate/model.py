@@ -84,7 +84,15 @@ def structure(p: HydrostaticPlateParams) -> Structure:
         key = dataclasses.replace(key, **{group_name: dataclasses.replace(getattr(key, group_name), **{field: None})})
     # nor do the scheme, its steps, the run length and the output options enter it
     key = dataclasses.replace(
-        key, dt_f=None, dt_s=None, m=None, scheme=None, t_end=None, mean_from=None, snapshots=None
+        key,
+        dt_f=None,
+        dt_s=None,
+        m=None,
+        scheme=None,
+        t_end=None,
+        mean_from=None,
+        snapshots=None,
+        checkpoint_every=None,
     )
     return _structure(key)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from ..params import Precision, SchemeKind, group, param
+from ..params import Precision, SchemeKind, checkpoint_param, group, param
 from ..tank_2d import Fluid2DParams
 
 #: the coupling schemes of this scene (solid finer or same-step)
@@ -59,3 +59,4 @@ class HydrostaticPlateParams:
     )
     precision: Precision = param(Precision.FLOAT64, "-", "floating-point precision")
     snapshots: int = param(5, "-", "number of field snapshots written over the run")
+    checkpoint_every: int = checkpoint_param()
