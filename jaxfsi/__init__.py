@@ -15,3 +15,13 @@ float64 run, float32 inputs a float32 run. The library never changes ``jax.confi
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    """``jaxfsi.sweep`` (the module, callable as :func:`jaxfsi.sweep.run.sweep`), imported on
+    first use so that ``import jaxfsi`` stays free of JAX."""
+    if name == "sweep":
+        import importlib
+
+        return importlib.import_module(".sweep", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

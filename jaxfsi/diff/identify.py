@@ -238,6 +238,8 @@ def identify(
     loss: AbstractLoss | None = None,
     checkpoint: AbstractCheckpoint | None = None,
     callback=None,
+    starts: int = 1,
+    devices=None,
 ) -> IdentificationResult:
     """Fit ``fit`` of scene ``scene`` (other parameters from ``params``) to ``observation``.
 
@@ -246,11 +248,23 @@ def identify(
     :class:`NoCheckpoint` for Gauss-Newton (forward mode keeps no tape), :class:`Chunked`
     for the reverse-mode methods. ``callback(iterate)`` is called with
     each accepted :class:`Iterate`. Raises ``ValueError`` for bad names, bounds or data.
+
+    ``starts``: the number of starting points (Gauss-Newton only): the first guess and
+    ``starts - 1`` points spread over the bounds (:func:`jaxfsi.diff.starts.start_points`),
+    fitted as one batch (their evaluations vmapped, split over ``devices``: default every
+    visible one). The result is the best fit (lowest loss), its ``starts`` field the
+    spread of the others (:func:`jaxfsi.diff.starts.spread`); ``callback(start, iterate)``.
     """
+    if not isinstance(starts, int) or isinstance(starts, bool) or starts < 1:
+        raise ValueError(f"starts must be an integer >= 1 (got {starts!r})")
     method = method or GaussNewton()
+    if starts > 1 and not isinstance(method, GaussNewton):
+        raise ValueError(f"starts > 1 needs method GaussNewton (got {type(method).__name__}, starts = {starts})")
     if checkpoint is None:  # forward mode needs no tape; reverse mode gets checkpointed chunks
         checkpoint = NoCheckpoint() if isinstance(method, GaussNewton) else Chunked()
     problem = IdentificationProblem(scene, params, fit, observation, loss, checkpoint)
+    if starts > 1:
+        return _multi_start(problem, method, starts, devices, callback)
     if isinstance(method, GaussNewton):
         from .solvers import gauss_newton as solve
     elif isinstance(method, (LBFGS, Adam)):
@@ -259,6 +273,17 @@ def identify(
         raise TypeError(f"unknown method {type(method).__name__}")
     z, history, info = solve(problem, method, callback)
     return _result(problem, method, z, history, info)
+
+
+def _multi_start(problem: IdentificationProblem, method: GaussNewton, starts: int, devices, callback):
+    """:func:`identify` with ``starts`` starting points fitted as one batch."""
+    from .starts import gauss_newton_starts, spread, start_points
+
+    z0 = start_points(problem.z_lower, problem.z_upper, starts)
+    fits = gauss_newton_starts(problem, method, z0, devices, callback)
+    results = [_result(problem, method, z, history, info) for z, history, info in fits]
+    summary = spread(results)
+    return dataclasses.replace(results[summary["best"]], starts=summary)
 
 
 def _result(problem: IdentificationProblem, method, z, history: list[Iterate], info: dict) -> IdentificationResult:

@@ -61,6 +61,9 @@ class IdentificationResult:
     dt_f: float
     dt_s: float
     steps: int
+    #: several starts (``identify(..., starts=K)``): the outcome of each, the best's index and
+    #: the spread of the fitted values (:func:`jaxfsi.diff.starts.spread`); None for one start
+    starts: dict | None = None
 
     def to_json(self) -> dict:
         """Everything but the series, as plain JSON types."""
@@ -92,6 +95,7 @@ class IdentificationResult:
             "samples": int(self.t.size),
             "run": {"dt_f": self.dt_f, "dt_s": self.dt_s, "steps": self.steps},
             "history": [dataclasses.asdict(h) for h in self.history],
+            **({} if self.starts is None else {"starts": self.starts}),
         }
 
     def save(self, out: str | Path, plots: bool = True) -> list[Path]:
