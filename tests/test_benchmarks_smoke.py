@@ -86,6 +86,10 @@ EXPECTED = {
     ),
     "compile_times.py": ("compile_times.json", ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s"]),
     "coupled_profile.py": ("coupled_profile.json", ["cases/*/macro_step_s"]),
+    "sweep_throughput.py": (
+        "sweep_throughput.json",
+        ["sizes/*/compile_s", "sizes/*/median_s", "sizes/*/runs_per_s", "serial/runs_per_s", "serial/compile_s"],
+    ),
 }
 
 #: scripts that name their JSON file with --out instead of taking a --results folder
