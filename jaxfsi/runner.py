@@ -180,6 +180,7 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
                 writer.truncate(resumed.saved.rows)
                 run.resume(writer)
         saving = {"seconds": 0.0, "count": 0}
+        saves = checkpoint.Checkpoints(writer.file, name) if writer is not None and every else None
 
         def on_chunk(recs, state):
             if writer is not None:
@@ -188,11 +189,11 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
         def save(state, done, host):
             t0 = time.perf_counter()
             run_info = {"params": flat, "chunk": chunk}
-            checkpoint.write(writer.file, name, state, done, host, writer.rows(), run_info)
+            saves.write(state, done, host, writer.rows(), run_info)
             saving["seconds"] += time.perf_counter() - t0
             saving["count"] += 1
 
-        kw = {"checkpoint": save if writer is not None else None, "checkpoint_every": every}
+        kw = {"checkpoint": save if saves is not None else None, "checkpoint_every": every}
         if resumed is not None:
             at = resumed.saved
             kw["restart"] = Restart(at.steps, at.host, lambda template: checkpoint.restored(template, at.leaves))

@@ -32,7 +32,6 @@ import numpy as np
 
 from .io.hdf5 import RunWriter
 from .io.mesh import STRESS_FIELDS, mesh_arrays, stress_measures
-from .io.plots import plot_energy, plot_series
 from .io.xdmf import write_xdmf
 from .simulate import RunOutput, simulate
 from .solid.continuum import Continuum2D
@@ -236,6 +235,8 @@ class CoupledRun:
             write_xdmf(out / "run.h5")  # ParaView: particles and the mesh as a time series
 
     def figures(self, out: Path, result: RunOutput) -> None:
+        from .io.plots import plot_energy, plot_series  # matplotlib: only where figures are drawn
+
         name, scheme, t = self.scene.name, self.scheme, self.t
         plot_series(t, self.series, self.ref, out / "interface.png", title=f"{name}: {scheme.name}, m = {scheme.m}")
         plot_energy(self.energy, out / "energy.png", title=f"{name}: energy audit ({scheme.name})")

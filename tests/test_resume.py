@@ -1,10 +1,11 @@
 """Resume (``jaxfsi run SCENE --resume DIR``): a run saves its full state into run.h5 every
 ``checkpoint_every`` chunks; a run stopped after a checkpoint and resumed writes what the
 uninterrupted run writes. Checked on shock-1d (200 particles, 20 elements, the conftest
-size) and on hydrostatic-plate (dx = 0.1: the size of test_coupled_2d_io and
-test_compile_once, so the compiled programs are shared), stopped by an exception after a
-chunk written past its checkpoint, and by SIGKILL; then the refusals (another scene, another
-layout, a damaged file, a setting other than t_end), one line and exit 2.
+size) and on dam-break-elastic-wall (dx = 5 mm: the size of test_compile_once and
+test_dam_break_elastic_wall, so the compiled programs are shared), stopped by an exception
+after a chunk written past its checkpoint, by a checkpoint written but not named, and by
+SIGKILL; then the refusals (another scene, another layout, a damaged file, a setting other
+than t_end), one line and exit 2.
 """
 
 from __future__ import annotations
@@ -26,8 +27,11 @@ from jaxfsi.compilation import CompileMeter
 from jaxfsi.io import checkpoint
 from jaxfsi.runner import resume_scene, run_scene
 from jaxfsi.runner_coupled import CoupledRun
-from jaxfsi.scenes import hydrostatic_plate as hp
+from jaxfsi.scenes import dam_break_elastic_wall as dbw
 from jaxfsi.scenes import shock_1d as sc
+from jaxfsi.scenes import still_tank
+from jaxfsi.scenes.params import Precision, unflatten
+from jaxfsi.scenes.tank_2d import Fluid2DParams
 
 #: largest relative difference allowed between a resumed and an uninterrupted run's series
 #: (float64; measured: 0, the same compiled chunks from the same state)
@@ -36,8 +40,15 @@ RTOL = 1e-12
 APPENDED = ("series", "energy", "momentum", "snapshots")
 #: shock-1d's chunks (one per snapshot): 16 chunks of its 2 ms
 SNAPSHOTS_1D = 16
-#: the 2-D size of test_coupled_2d_io: 4 MGC macro steps, in 2 chunks
-PLATE = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=0.1), t_end=0.006, snapshots=2)
+#: the 2-D size of test_compile_once and test_dam_break_elastic_wall (dx = 5 mm, float64),
+#: 2.5 ms: 18 GC macro steps in 2 chunks
+WALL = dbw.DamBreakElasticWallParams(
+    fluid=Fluid2DParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.0025, snapshots=2, checkpoint_every=1
+)
+
+
+#: still-tank as test_scenes_2d_io runs it (float64, 3 chunks), a checkpoint after each
+STILL = {"fluid.dx": 0.02, "t_end": 0.0044, "snapshots": 3, "precision": "float64", "checkpoint_every": 1}
 
 
 class Stop(Exception):
@@ -96,7 +107,6 @@ def shock(tmp_path_factory):
     )
     out = tmp_path_factory.mktemp("shock") / "whole"
     summary = run_scene(sc.NAME, p, out, progress=False, plots=False)
-    print({k: summary[k] for k in ("wall_time_s", "compile_time_s", "checkpoint_time_s", "steps")})
     return p, out, summary
 
 
@@ -144,21 +154,37 @@ def test_resume_to_a_later_t_end_equals_the_longer_run(shock, tmp_path):
         assert f.attrs["t_end"] == p.t_end
 
 
-def test_resumed_2d_run_equals_the_uninterrupted_one(tmp_path, monkeypatch):
-    """hydrostatic-plate, 2 chunks: stopped after the second one was written (its checkpoint
-    not yet), resumed from the first."""
-    p = dataclasses.replace(PLATE, checkpoint_every=1)
-    run_scene(hp.NAME, p, tmp_path / "whole", progress=False, plots=False)
-    _stopped(monkeypatch, after=3)
-    with pytest.raises(Stop):
-        run_scene(hp.NAME, p, tmp_path / "resumed", progress=False, plots=False)
-    monkeypatch.undo()
-    summary = resume_scene(hp.NAME, tmp_path / "resumed", progress=False, plots=False)
-    assert summary["resumed_from"]["step"] == 2 and summary["steps"] == 4
-    assert (
-        _largest_difference(_appended(tmp_path / "whole" / "run.h5"), _appended(tmp_path / "resumed" / "run.h5"))
-        <= RTOL
-    )
+def test_resumed_2d_run_equals_the_uninterrupted_one(tmp_path):
+    """dam-break-elastic-wall (lists that follow the flow, an interface that follows the
+    obstacle), 2 chunks, a checkpoint after each. The copy's pointer is moved back to the
+    first: the file of a run killed after writing the second chunk's rows and checkpoint,
+    before naming it. Resumed from the first, it ends as the uninterrupted run."""
+    run_scene(dbw.NAME, WALL, tmp_path / "whole", progress=False, plots=False)
+    shutil.copytree(tmp_path / "whole", tmp_path / "resumed")
+    with h5py.File(tmp_path / "resumed" / "run.h5", "r+") as f:
+        top = f["checkpoint"]
+        top.attrs["current"] = "1" if top.attrs["current"] == "0" else "0"
+        saved = checkpoint.read(f, dbw.NAME, "run.h5")
+        assert 0 < saved.steps < f["series/t"].shape[0] - 1 and "lists.pairs.idx" in saved.leaves
+    summary = resume_scene(dbw.NAME, tmp_path / "resumed", progress=False, plots=False)
+    assert 0 < summary["resumed_from"]["step"] < summary["steps"]
+    a, b = _appended(tmp_path / "whole" / "run.h5"), _appended(tmp_path / "resumed" / "run.h5")
+    assert _largest_difference(a, b) <= RTOL
+
+
+def test_resumed_fluid_run_equals_the_uninterrupted_one(tmp_path):
+    """The 2-D fluid kind (still-tank at the size of test_scenes_2d_io, float64, 3 chunks):
+    the last checkpoint unnamed, as above; resumed from the one before."""
+    p = unflatten(still_tank.StillTankParams, STILL)
+    run_scene(still_tank.NAME, p, tmp_path / "whole", progress=False, plots=False)
+    shutil.copytree(tmp_path / "whole", tmp_path / "resumed")
+    with h5py.File(tmp_path / "resumed" / "run.h5", "r+") as f:
+        top = f["checkpoint"]
+        top.attrs["current"] = "1" if top.attrs["current"] == "0" else "0"
+    summary = resume_scene(still_tank.NAME, tmp_path / "resumed", progress=False, plots=False)
+    assert 0 < summary["resumed_from"]["step"] < summary["steps"]
+    a, b = _appended(tmp_path / "whole" / "run.h5"), _appended(tmp_path / "resumed" / "run.h5")
+    assert _largest_difference(a, b) <= RTOL
 
 
 def _first_checkpoint(path, proc, timeout=120.0) -> None:
@@ -212,7 +238,7 @@ def test_refusals_are_one_line_and_exit_2(shock, tmp_path, capsys):
     _, whole, _ = shock
     run = tmp_path / "copy"
     shutil.copytree(whole, run)
-    assert "not of 'hydrostatic-plate'" in _refused(capsys, hp.NAME, "--resume", str(run))
+    assert "not of 'dam-break-elastic-wall'" in _refused(capsys, dbw.NAME, "--resume", str(run))
     assert "solid.E" in _refused(capsys, sc.NAME, "--resume", str(run), "--set", "solid.E=1e11")
     assert "nothing to run" in _refused(capsys, sc.NAME, "--resume", str(run))
     assert "nothing to run" in _refused(capsys, sc.NAME, "--resume", str(run), "--set", "t_end=1e-3")

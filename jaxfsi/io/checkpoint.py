@@ -5,9 +5,10 @@ Layout (inside the run file of :mod:`jaxfsi.io.hdf5`)::
 
     /checkpoint/       attrs: layout (:data:`LAYOUT`), current ("0" or "1": the complete slot)
     /checkpoint/0/     one dataset per state leaf, named by its tree path (``fluid.x``,
-                       ``lists.pairs.idx``, ``solid.u``, ...); attrs: layout, scene, steps
-                       done, t (s), the program's host values and the run file's row counts
-                       at that moment (JSON)
+                       ``lists.pairs.idx``, ``solid.u``, ...); attrs: layout, scene, leaves
+                       (their names, shapes, dtypes) and meta (JSON: steps done, t (s), the
+                       program's host values, the run file's row counts at that moment, the
+                       parameters as given and the steps per chunk)
     /checkpoint/1/     the other slot
 
 A checkpoint is written into the slot that ``current`` does not name (in place where its
@@ -102,36 +103,57 @@ def _like(leaf, saved: np.ndarray):
     return type(leaf)(saved.item())
 
 
-def _fits(slot: h5py.Group, leaves: dict[str, np.ndarray]) -> bool:
-    if set(slot.keys()) != set(leaves):
-        return False
-    return all(slot[k].shape == v.shape and slot[k].dtype == v.dtype for k, v in leaves.items())
+def _signature(leaves: dict[str, np.ndarray]) -> str:
+    """The names, shapes and dtypes of ``leaves``: a slot whose datasets have them is
+    overwritten in place."""
+    return json.dumps({k: [list(v.shape), v.dtype.str] for k, v in leaves.items()})
 
 
-def write(file: h5py.File, scene: str, state, steps: int, host: dict, rows: dict[str, int], run: dict) -> None:
-    """Save ``state`` after ``steps`` steps into the free slot of ``file``, then name it.
-    ``host``, ``rows``, ``run``: JSON values kept with it (see :class:`Saved`)."""
-    top = file.require_group(GROUP)
-    top.attrs["layout"] = LAYOUT
-    free = "1" if top.attrs.get("current", "1") == "0" else "0"
-    leaves = state_leaves(state)
-    if free in top and not _fits(top[free], leaves):
-        del top[free]
-    slot = top.require_group(free)
-    for name, value in leaves.items():
-        if name in slot:
-            slot[name][...] = value
-        else:
-            slot.create_dataset(name, data=value)
-    meta = {"layout": LAYOUT, "scene": scene, "steps": int(steps), "t": float(np.asarray(state.t))}
-    for k, v in meta.items():
-        slot.attrs[k] = v
-    slot.attrs["host"] = json.dumps(host)
-    slot.attrs["rows"] = json.dumps(rows)
-    slot.attrs["run"] = json.dumps(run)
-    file.flush()
-    top.attrs["current"] = free
-    file.flush()
+class Checkpoints:
+    """The checkpoints of one run file open for writing, for one scene: :meth:`write` saves
+    a state into the free slot, then names it. The slots' dataset handles stay open between
+    checkpoints (a slot keeps its datasets while the leaves keep their shapes), so a
+    checkpoint costs one write per leaf."""
+
+    def __init__(self, file: h5py.File, scene: str):
+        self.file, self.scene = file, scene
+        self.top = file.require_group(GROUP)
+        if self.top.attrs.get("layout") != LAYOUT:
+            self.top.attrs["layout"] = LAYOUT
+        self.handles: dict[str, dict[str, h5py.Dataset]] = {}
+
+    def _slot(self, free: str, leaves: dict[str, np.ndarray]) -> dict[str, h5py.Dataset]:
+        """The datasets of slot ``free``, made to fit ``leaves`` (recreated where they do not)."""
+        signature = _signature(leaves)
+        top = self.top
+        if free in top and top[free].attrs.get("leaves") == signature:
+            if free not in self.handles:
+                self.handles[free] = {name: top[free][name] for name in leaves}
+            return self.handles[free]
+        if free in top:
+            del top[free]
+        slot = top.create_group(free)
+        slot.attrs["layout"], slot.attrs["scene"] = LAYOUT, self.scene
+        self.handles[free] = {
+            name: slot.create_dataset(name, shape=v.shape, dtype=v.dtype) for name, v in leaves.items()
+        }
+        slot.attrs["leaves"] = signature
+        return self.handles[free]
+
+    def write(self, state, steps: int, host: dict, rows: dict[str, int], run: dict) -> None:
+        """Save ``state`` after ``steps`` steps; ``host``, ``rows``, ``run``: JSON values kept
+        with it (see :class:`Saved`). The slot is flushed before ``current`` names it."""
+        free = "1" if self.top.attrs.get("current", "1") == "0" else "0"
+        leaves = state_leaves(state)
+        datasets = self._slot(free, leaves)
+        for name, value in leaves.items():
+            if value.size:
+                datasets[name].write_direct(np.ascontiguousarray(value))
+        meta = {"steps": int(steps), "t": float(np.asarray(state.t)), "host": host, "rows": rows, "run": run}
+        self.top[free].attrs["meta"] = json.dumps(meta)
+        self.file.flush()
+        self.top.attrs["current"] = free
+        self.file.flush()
 
 
 def read(file: h5py.File, scene: str, where: str) -> Saved:
@@ -149,16 +171,17 @@ def read(file: h5py.File, scene: str, where: str) -> Saved:
         raise CheckpointError(f"{where}: checkpoint layout {layout}, this version reads layout {LAYOUT}")
     try:
         slot = top[str(top.attrs["current"])]
-        leaves = {k: np.asarray(v) for k, v in slot.items()}
+        leaves = {k: np.asarray(v[()]) for k, v in slot.items()}
         if int(slot.attrs["layout"]) != LAYOUT or slot.attrs["scene"] != scene:
             raise CheckpointError(f"{where}: its checkpoint is of another scene or layout")
+        meta = json.loads(slot.attrs["meta"])
         return Saved(
             leaves=leaves,
-            steps=int(slot.attrs["steps"]),
-            t=float(slot.attrs["t"]),
-            host=json.loads(slot.attrs["host"]),
-            rows={k: int(v) for k, v in json.loads(slot.attrs["rows"]).items()},
-            run=json.loads(slot.attrs["run"]),
+            steps=int(meta["steps"]),
+            t=float(meta["t"]),
+            host=meta["host"],
+            rows={k: int(v) for k, v in meta["rows"].items()},
+            run=meta["run"],
         )
     except CheckpointError:
         raise

@@ -39,6 +39,8 @@ class RunWriter:
         self.file = h5py.File(self.path, mode)
         for k, v in attrs.items():
             self.file.attrs[k] = _attr(v)
+        # rows of every appended dataset (kept here: a checkpoint asks for them every time)
+        self.lengths = {name: int(ds.shape[0]) for name, ds in self._appended().items()}
 
     def __enter__(self):
         return self
@@ -61,6 +63,7 @@ class RunWriter:
             n = ds.shape[0]
             ds.resize(n + data.shape[0], axis=0)
             ds[n:] = data
+        self.lengths[f"{group}/{name}"] = int(g[name].shape[0])
 
     def append(self, group: str, columns: dict[str, np.ndarray]) -> None:
         """Append rows to every dataset of ``group`` (all columns of equal length)."""
@@ -91,7 +94,7 @@ class RunWriter:
 
     def rows(self) -> dict[str, int]:
         """Rows of every appended dataset now (what a checkpoint records)."""
-        return {name: int(ds.shape[0]) for name, ds in self._appended().items()}
+        return dict(self.lengths)
 
     def truncate(self, rows: dict[str, int]) -> None:
         """Back to ``rows`` (from :meth:`rows`): rows appended later are dropped, datasets
@@ -101,6 +104,7 @@ class RunWriter:
                 ds.resize(rows[name], axis=0)
             else:
                 del self.file[name]
+        self.lengths = {name: int(ds.shape[0]) for name, ds in self._appended().items()}
         self.file.flush()
 
     def write(self, group: str, columns: dict[str, np.ndarray], attrs: dict | None = None) -> None:
