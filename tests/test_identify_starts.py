@@ -7,7 +7,6 @@ import dataclasses
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from conftest import run_records
 
 from jaxfsi.diff import FitParameter, IdentificationProblem, NoCheckpoint, Observation, identify
 from jaxfsi.diff.starts import residuals_and_jacobians, start_points
@@ -26,24 +25,31 @@ def small() -> sc.Shock1DParams:
     )
 
 
+FIT = [FitParameter("solid.E", initial=0.5 * E_TRUE, lower=1e10, upper=3e11)]
+#: the run's samples: 1 ms at the fit's step (5 us, fluid-limited at every E of the bounds)
+T_OBS = np.linspace(0.0, 1e-3, 201)
+
+
 @pytest.fixture(scope="module")
 def observation():
-    """The model's own interface displacement at E_TRUE, 1 % Gaussian noise (seed 0)."""
-    recs, _, _ = run_records(small())
-    y = sc.monitors(recs)["interface_displacement"]
+    """The model's own interface displacement at E_TRUE (the serial residuals of a zero
+    observation: the program the serial fit compiles), 1 % Gaussian noise (seed 0)."""
+    zero = Observation(T_OBS, np.zeros_like(T_OBS), noise=1.0)
+    problem = IdentificationProblem("shock-1d", small(), FIT, zero, checkpoint=NoCheckpoint())
+    y, _ = problem.residuals_and_jacobian(jnp.asarray([np.log(2.0)]))
+    y = np.asarray(y)
     sigma = 0.01 * float(np.max(np.abs(y)))
-    return Observation(recs["t"], y + sigma * np.random.default_rng(0).standard_normal(y.shape))
-
-
-FIT = [FitParameter("solid.E", initial=0.5 * E_TRUE, lower=1e10, upper=3e11)]
+    return Observation(T_OBS, y + sigma * np.random.default_rng(0).standard_normal(y.shape))
 
 
 def test_starts_as_one_batch(observation):
-    """Three starts (E/2 and two points of the bounds' box) as one batch: the best recovers E
-    within 5e-5 (the data are the model's own); start 0 follows the serial fit from the same
-    guess (E within 1e-8 relative, the same iterations); the summary gives the spread and how
-    many starts agree with the best. The batched residuals and forward-mode Jacobians (the
-    compiled programs of both fits) equal the per-point ones within 1e-10 relative."""
+    """Three starts (E/2, 15 GPa and 122 GPa) as one batch: the best recovers E within 5e-5
+    (measured -1.97e-5; the data are the model's own); start 0 follows the serial fit from
+    the same guess (E within 1e-8 relative, measured 0; the same 6 iterations); the summary
+    gives the spread (measured 9.9e-11: all three starts agree) and how many starts agree
+    with the best. The batched residuals and forward-mode Jacobians (the compiled programs
+    of both fits) equal the per-point ones within 1e-10 relative (measured: residuals 0,
+    Jacobians <= 9.0e-16)."""
     res = identify("shock-1d", small(), FIT, observation, starts=3)
     serial = identify("shock-1d", small(), FIT, observation)
     s = res.starts

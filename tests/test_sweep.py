@@ -17,7 +17,6 @@ import pytest
 import jaxfsi
 from jaxfsi import cli_sweep
 from jaxfsi.runner_coupled import energy_series
-from jaxfsi.scenes import registry
 from jaxfsi.scenes import shock_1d as sc
 from jaxfsi.simulate import CoupledProgram, simulate
 from jaxfsi.sweep import BatchedProgram, Range
@@ -66,57 +65,60 @@ FOUR_DEVICES = textwrap.dedent(
 )
 
 
-def member_params() -> list:
-    """The members' parameters as the sweep makes them (E set, the shared time step)."""
-    from jaxfsi.sweep.grid import common_time_steps, member_params
-
-    members = member_params(small(), {"solid.E": np.array(E_VALUES)})
-    return common_time_steps(members, [sc.scheme(p) for p in members])
-
-
 @pytest.fixture(scope="module")
 def swept(tmp_path_factory):
-    """`jaxfsi sweep shock-1d --values solid.E=... --max-batch 2` (``cli_sweep`` through a
-    tiny argparse) in a fresh process with 4 forced host devices: two pieces (2 members, then
-    1), each padded to 4 members, one per device. Meanwhile, here, each member's serial run
+    """Started first, in a fresh process with 4 forced host devices: `jaxfsi sweep shock-1d
+    --values solid.E=...` (``cli_sweep`` through a tiny argparse; 3 members padded to 4, one
+    per device). Meanwhile, here on one device, ``jaxfsi.sweep`` of the same members with
+    ``max_batch=2`` (two pieces, the second padded), then each member's serial run
     (:func:`jaxfsi.simulate.simulate` with the member's parameters)."""
     out = tmp_path_factory.mktemp("sweep")
     script = out / "sweep_cli.py"
     script.write_text(FOUR_DEVICES)
     sets = ["fluid.particles=200", "solid.elements=20", "snapshots=0", f"t_end={T_END!r}"]
     values = "solid.E=" + ",".join(repr(e) for e in E_VALUES)
-    argv = ["sweep", "shock-1d", "--values", values, *sum((["--set", s] for s in sets), []), "--max-batch", "2"]
+    argv = ["sweep", "shock-1d", "--values", values, *sum((["--set", s] for s in sets), [])]
     env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
     cmd = [sys.executable, str(script), *argv, "--out", str(out / "s4"), "--no-progress"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    serial = []
-    for p in member_params():
-        model, scheme, f0, s0 = sc.build(p)
-        serial.append(simulate(model, scheme, f0, s0, registry.get(sc.NAME).steps(p, scheme), progress=False).records)
-    stdout, stderr = proc.communicate(timeout=900)
+    try:
+        one = jaxfsi.sweep("shock-1d", small(), {"solid.E": E_VALUES}, max_batch=2, plots=False)
+        serial = []
+        for p in one.params:
+            model, scheme, f0, s0 = sc.build(p)
+            serial.append(simulate(model, scheme, f0, s0, one.steps, progress=False).records)
+        stdout, stderr = proc.communicate(timeout=900)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
     assert proc.returncode == 0, stderr[-3000:]
-    return out / "s4", serial, stdout
+    return out / "s4", serial, stdout, one
 
 
 def test_members_equal_their_serial_runs(swept):
-    """On 4 devices, in two pieces: every member's monitored series and energies within 1e-10
-    of its serial run (relative to each field's largest value); the members share the
-    stiffest member's step and differ from each other."""
-    out, serial, _ = swept
+    """One device, two pieces: every step-record field of every member within 1e-10 of its
+    serial run (relative to each field's largest value). Four devices: every monitored
+    series and energy within 1e-10. (Measured: 0 in both, bitwise equal.) The members share
+    the stiffest member's step and differ from each other."""
+    out, serial, _, one = swept
+    assert one.pieces == 2 and one.padded_batch == 2 and len(one.devices) == 1
+    assert one.dt_f == pytest.approx(0.9 * 0.05 / np.sqrt(1.2e12 / 2700.0), rel=1e-12)
+    diffs_1 = [relative_difference({k: v[i] for k, v in one.records.items()}, serial[i]) for i in range(3)]
+    assert max(diffs_1) <= TOL, diffs_1
     s = json.loads((out / "summary.json").read_text())
-    assert s["device_count"] == 4 and s["pieces"] == 2 and s["padded_batch"] == 4 and s["batch"] == 3
-    assert s["dt_f"] == pytest.approx(0.9 * 0.05 / np.sqrt(1.2e12 / 2700.0), rel=1e-12)
+    assert s["device_count"] == 4 and s["pieces"] == 1 and s["padded_batch"] == 4 and s["batch"] == 3
+    assert s["dt_f"] == one.dt_f
     with h5py.File(out / "sweep.h5", "r") as f:
         series = {k: f[f"series/{k}"][...] for k in f["series"] if k != "t"}
         energy = {k: f[f"energy/{k}"][...] for k in f["energy"] if k != "t"}
         t = f["series/t"][...]
     assert np.array_equal(t, serial[0]["t"])
-    diffs = []
+    diffs_4 = []
     for i in range(3):
         mine = {**sc.monitors(serial[i]), **energy_series(serial[i])}
         mine.pop("t")
-        diffs.append(relative_difference({k: v[i] for k, v in {**series, **energy}.items()}, mine))
-    assert max(diffs) <= TOL, diffs
+        diffs_4.append(relative_difference({k: v[i] for k, v in {**series, **energy}.items()}, mine))
+    assert max(diffs_4) <= TOL, diffs_4
     u = series["interface_displacement"]
     assert np.max(np.abs(u[0] - u[2])) > 0.1 * np.max(np.abs(u[0]))  # the members differ
 
@@ -125,7 +127,7 @@ def test_files(swept):
     """sweep.h5: /parameters (B,), /series (B, T) and t (T,), /energy, /errors; the fixed
     parameters as attributes; summary.json with each member's errors and the timings; the
     figure; the CLI's brief on stdout."""
-    out, serial, stdout = swept
+    out, serial, stdout, _ = swept
     T = serial[0]["t"].size
     with h5py.File(out / "sweep.h5", "r") as f:
         assert np.array_equal(f["parameters/solid.E"][...], np.array(E_VALUES))
