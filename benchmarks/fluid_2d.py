@@ -253,6 +253,9 @@ def main(argv=None) -> None:
         return
 
     def run_child(spec):
+        if args.smoke:  # in this process: the smoke mode checks that the code runs, not its memory
+            kind, n, skin, _ = spec.split(",")
+            return policy_child(int(n), float(skin), args.policy_t_end)
         cmd = [sys.executable, __file__, "--child", spec, "--steps", str(args.steps)]
         cmd += ["--repeats", str(args.repeats), "--policy-t-end", str(args.policy_t_end)]
         out = subprocess.run(cmd, capture_output=True, text=True, env=os.environ.copy())
@@ -271,6 +274,8 @@ def main(argv=None) -> None:
         return r
 
     def measure(dx, skin, profile=False):
+        if args.smoke:  # in this process (see run_child)
+            return _report(child(float(dx), float(skin), args.steps, args.repeats, profile, args.pad_multiple), skin)
         cmd = [sys.executable, __file__, "--child", f"size,{dx!r},{skin},{int(profile)}", "--steps", str(args.steps)]
         if args.pad_multiple is not None:
             cmd += ["--pad-multiple", str(args.pad_multiple)]
@@ -279,7 +284,9 @@ def main(argv=None) -> None:
         line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
         if out.returncode or not line:
             raise RuntimeError(f"dx {dx} skin {skin} failed:\n{out.stderr[-3000:]}")
-        r = json.loads(line[0][7:])
+        return _report(json.loads(line[0][7:]), skin)
+
+    def _report(r, skin):
         print(
             f"N = {r['particles']:>8d}  skin {skin:4.2f} h  {r['particle_steps_per_s']:.3g} particle-steps/s "
             f"({r['ns_per_particle_step']:.0f} ns each)  compile {r['compile_s']:.1f} s  "

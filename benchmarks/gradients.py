@@ -3,7 +3,7 @@ checkpointed chunks) and forward mode, with compile time apart and peak memory.
 
     python benchmarks/gradients.py [--case 1d] [--steps 100000] [--repeats 3]
     python benchmarks/gradients.py --case 2d-plate        # 100 macro steps, merged into the JSON
-    python benchmarks/gradients.py --smoke [--results DIR]   # 20 steps, one run, no memory table
+    python benchmarks/gradients.py --smoke [--results DIR]   # 20 steps, one run, no memory table, one process
 
 Each measurement runs in its own subprocess so that its peak resident memory (``ru_maxrss``)
 is its own; the compiled program's XLA temporary buffers are reported too, and, compiled
@@ -137,7 +137,13 @@ def _measure(case: str, steps: int, mode: str, repeats: int, chunk: int | None, 
     return out
 
 
-def _subprocess(case: str, steps: int, mode: str, repeats: int, chunk: int | None, per_step: bool = True) -> dict:
+def _subprocess(
+    case: str, steps: int, mode: str, repeats: int, chunk: int | None, per_step: bool = True, inline: bool = False
+) -> dict:
+    """One measurement in its own process (its peak memory is its own); ``inline``: in this
+    process instead (the smoke mode: no process start-up, the forward trace shared)."""
+    if inline:
+        return _measure(case, steps, mode, repeats, chunk, per_step)
     cmd = [sys.executable, __file__, "--worker", mode, "--case", case, "--steps", str(steps), "--repeats", str(repeats)]
     if chunk is not None:
         cmd += ["--chunk", str(chunk)]
@@ -170,18 +176,18 @@ def main(argv=None):
     if args.worker:
         print(json.dumps(_measure(args.case, args.steps, args.worker, args.repeats, args.chunk, not args.no_per_step)))
         return
-    fwd = _subprocess(args.case, args.steps, "forward", args.repeats, args.chunk)
+    fwd = _subprocess(args.case, args.steps, "forward", args.repeats, args.chunk, inline=args.smoke)
     print(
         f"forward        : compile {fwd['compile_s']:.1f} s, median {fwd['median_s']:.2f} s, "
         f"peak RSS {fwd['peak_rss_MB']:.0f} MB, XLA temp {fwd['xla_temp_MB']:.1f} MB"
     )
-    rev = _subprocess(args.case, args.steps, "reverse", args.repeats, args.chunk)
+    rev = _subprocess(args.case, args.steps, "reverse", args.repeats, args.chunk, inline=args.smoke)
     print(
         f"fwd + backward : compile {rev['compile_s']:.1f} s, median {rev['median_s']:.2f} s "
         f"({rev['median_s'] / fwd['median_s']:.2f}x forward), peak RSS {rev['peak_rss_MB']:.0f} MB, "
         f"XLA temp {rev['xla_temp_MB']:.1f} MB, chunk {rev['chunk']}"
     )
-    fm = _subprocess(args.case, args.steps, "forward-mode", args.repeats, args.chunk)
+    fm = _subprocess(args.case, args.steps, "forward-mode", args.repeats, args.chunk, inline=args.smoke)
     names = NAMES if args.case == "1d" else NAMES_2D
     print(
         f"forward mode   : compile {fm['compile_s']:.1f} s, median {fm['median_s']:.2f} s "

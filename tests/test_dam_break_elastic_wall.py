@@ -10,6 +10,7 @@ times; its smoke mode runs in tests/test_benchmarks_smoke.py).
 
 import dataclasses
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -85,6 +86,27 @@ def test_collapse_dissipates_and_the_interface_never_injects(reused):
     assert e["total"][-1] < e["total"][0]  # the Riemann fluxes dissipate
     assert np.max(e["interface"]) <= 1e-12 * scale
     assert dbw.check(COARSE, model, out.state)["particles_inside_obstacle"] == 0
+
+
+def test_start_cache_reuses_the_fields_only_where_the_lists_were_kept(reused):
+    """A macro step whose refresh keeps the lists takes the particle fields from the previous
+    step's end-of-step cache and recomputes the facet part (new normals): the cache equals
+    :func:`stage_cache` of the step's geometry to 1e-12 of each field's largest value."""
+    from jaxfsi.coupling.system import stage_cache
+
+    model, scheme, out = reused
+    st = out.state
+    lists = scheme.refreshed(model, st)
+    assert int(lists.builds) == int(st.lists.builds)  # this state's step keeps its lists
+    now = scheme.current(model, st.solid.u, lists)
+    got = scheme.start_cache(now, st, lists)
+    fresh = stage_cache(now, st.fluid, st.solid.u)
+    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(fresh), strict=True):
+        a, b = np.asarray(a), np.asarray(b)
+        if not np.issubdtype(b.dtype, np.floating):
+            np.testing.assert_array_equal(a, b)
+        elif b.size:  # two programs fuse the same sums differently: round-off (measured 1.3e-13)
+            np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * float(np.max(np.abs(b))))
 
 
 def test_bad_inputs_name_the_parameter():

@@ -64,17 +64,22 @@ def test_gradient_through_a_padded_step(scene):
     (the zero-volume entries must not leak a NaN into the cotangents)."""
     model, cfg, f0 = scene
 
-    def energy_after_step(c0, pad_multiple):
+    # the lists do not depend on c0: built once, outside the differentiated step (tracing
+    # the list build through reverse mode only added compile time)
+    padded = verlet.build(cfg, f0.x, model.walls.rigid.x)
+    plain = verlet.build(dataclasses.replace(cfg, pad_multiple=1), f0.x, model.walls.rigid.x)
+    assert padded.pairs.idx.shape[1] > plain.pairs.idx.shape[1] == f0.x.shape[0]
+
+    def energy_after_step(c0, lists):
         m = eqx.tree_at(lambda t: t.fluid.eos.c0, model, c0)
-        lists = verlet.build(dataclasses.replace(cfg, pad_multiple=pad_multiple), f0.x, m.walls.rigid.x)
         out = boundary.rk2_step(m.fluid, lists.pairs, m.walls, f0, m.dt, lists.facets)
         assert out.x.shape == f0.x.shape
         kin, internal = fr.energy(m.fluid, out)
         return kin + internal
 
     c0 = model.fluid.eos.c0
-    ga = jax.jit(jax.grad(lambda c: energy_after_step(c, cfg.pad_multiple)))(c0)
-    gb = jax.jit(jax.grad(lambda c: energy_after_step(c, 1)))(c0)
+    grad = jax.jit(jax.grad(energy_after_step))
+    ga, gb = grad(c0, padded), grad(c0, plain)
     assert bool(jnp.isfinite(ga)) and float(jnp.abs(ga)) > 0.0
     np.testing.assert_allclose(ga, gb, rtol=1e-9)
 

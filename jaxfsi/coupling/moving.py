@@ -31,16 +31,18 @@ import dataclasses
 from typing import ClassVar
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jax import Array
 
+from ..fluid import rates as fr
 from ..fluid import verlet
 from ..fluid.state import FluidState, concat_facets
 from ..fluid.state import WallFacets as _Facets
 from ..solid.mesh2d import WetSurface
 from ..solid.state import SolidState
 from .schemes.base import AbstractScheme
-from .system import CoupledModel, CoupledState, StepRecord, stage_cache
+from .system import CoupledModel, CoupledState, StageCache, StepRecord, stage_cache
 
 #: a bound on one step's motion: ``dt (MOTION_SPEED_FACTOR |v|_max + |a|_max dt)``
 #: (the RK2 mid-point stage moves a particle by at most ~|v| dt + |a| dt^2/2; the factor
@@ -131,9 +133,24 @@ class MovingInterface(AbstractScheme):
     def step(self, model: CoupledModel, aux, st: CoupledState) -> tuple[CoupledState, StepRecord]:
         lists = self.refreshed(model, st)
         now = self.current(model, st.solid.u, lists)
-        start = dataclasses.replace(st, cache=stage_cache(now, st.fluid, st.solid.u), lists=lists)
+        start = dataclasses.replace(st, cache=self.start_cache(now, st, lists), lists=lists)
         new, rec = self.inner.step(now, self.inner.prepare(now), start)
         return dataclasses.replace(new, lists=lists), rec
+
+    def start_cache(self, now: CoupledModel, st: CoupledState, lists: verlet.NeighbourLists) -> StageCache:
+        """The stage cache at the start of a macro step, with its lists and interface geometry
+        ``now``. The facet part depends on the new normals and is always recomputed; the
+        particle fields depend only on the particles and the pair lists, so where the lists
+        were kept (no rebuild in this step's refresh) they are those of the end-of-step cache
+        the previous step left in ``st.cache`` (the same numbers: the same function of the
+        same arguments), and only a rebuilt step recomputes them."""
+        kept = lists.builds == st.lists.builds
+        fields = jax.lax.cond(
+            kept,
+            lambda: st.cache.fields,
+            lambda: fr.particle_fields(now.fluid, st.fluid, now.neighbours),
+        )
+        return stage_cache(now, st.fluid, st.solid.u, fields)
 
     # --- host side: buffers -------------------------------------------------------------
 

@@ -112,10 +112,15 @@ def probe_displacements(model: CoupledModel, solid: SolidState) -> Array:
     return solid.u[model.probes]
 
 
-def stage_cache(model: CoupledModel, fluid: FluidState, u: Array) -> StageCache:
-    """Fluid fields and facet relation with the interface in the configuration ``X + u``."""
+def stage_cache(
+    model: CoupledModel, fluid: FluidState, u: Array, fields: fr.ParticleFields | None = None
+) -> StageCache:
+    """Fluid fields and facet relation with the interface in the configuration ``X + u``
+    (``fields``: the particle fields of ``fluid`` on ``model.neighbours`` where the caller
+    already has them; they do not depend on the facets)."""
     facets = assemble_facets(model.interface.facets(model.solid.mesh.X, u), model.walls, fluid)
-    fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
+    if fields is None:
+        fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
     return StageCache(
         facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets, model.facet_slots)
     )

@@ -32,13 +32,32 @@ def matvec(m: Array, v: Array) -> Array:
     return jnp.stack([dot(m[..., a, :], v) for a in range(m.shape[-2])], axis=-1)
 
 
-def slot_sum(a: Array) -> Array:
-    """``sum_s a[s]`` over the (short) leading slot axis of ``(S, N)``, unrolled.
+def pairwise(a: Array, op) -> Array:
+    """``a[0] op a[1] op ... op a[S-1]`` over the (short) leading axis of ``(S, ...)``, as a
+    pairwise tree of element-wise ``op`` on halves: ``ceil(log2 S)`` levels, each one slice
+    pair and one ``op`` (plus one carried row when a level is odd).
 
-    XLA on CPU reduces a leading axis of length ~10-40 some 20x slower than the explicit
-    sum of its rows (measured: 6 ms against 0.3 ms for (17, 42632) float32).
+    XLA on CPU reduces a leading axis of length ~10-40 some 20x slower than element-wise
+    sums of its rows (measured: 6 ms against 0.3 ms for (17, 42632) float32); the tree keeps
+    the element-wise form (one loop fusion) with O(log S) operations in the program instead
+    of the O(S) of a row-by-row sum (a smaller program compiles faster).
     """
-    out = a[0]
-    for s in range(1, a.shape[0]):
-        out = out + a[s]
-    return out
+    carry = None
+    while a.shape[0] > 1:
+        if a.shape[0] % 2:
+            last = a[-1]
+            carry = last if carry is None else op(carry, last)
+            a = a[:-1]
+        h = a.shape[0] // 2
+        a = op(a[:h], a[h:])
+    return a[0] if carry is None else op(a[0], carry)
+
+
+def slot_sum(a: Array) -> Array:
+    """``sum_s a[s]`` over the short leading slot axis of ``(S, N)`` (:func:`pairwise`)."""
+    return pairwise(a, jnp.add)
+
+
+def slot_any(mask: Array) -> Array:
+    """``any_s mask[s]`` over the short leading slot axis of ``(S, N)`` (:func:`pairwise`)."""
+    return pairwise(mask, jnp.logical_or)

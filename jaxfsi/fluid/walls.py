@@ -42,7 +42,7 @@ from jax import Array
 
 from .kernel import WendlandC2
 from .state import WallFacets
-from .vec import slot_sum
+from .vec import slot_any, slot_sum
 
 #: relative eigenvalue below which a direction of ``M_i`` counts as absent (smooth filter)
 RANK_TOLERANCE = 1e-3
@@ -105,11 +105,8 @@ def compact_rows(idx: Array, mask: Array, capacity: int) -> tuple[FacetSlots, Ar
 
 
 def _any_rows(mask: Array) -> Array:
-    """``any`` over the short slot axis, unrolled (see :func:`~jaxfsi.fluid.vec.slot_sum`)."""
-    out = mask[0]
-    for s in range(1, mask.shape[0]):
-        out = out | mask[s]
-    return out
+    """``any`` over the short slot axis (:func:`~jaxfsi.fluid.vec.slot_any`)."""
+    return slot_any(mask)
 
 
 def dense_slots(n_particles: int, n_facets: int) -> FacetSlots:
