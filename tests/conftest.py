@@ -19,39 +19,67 @@ import pytest
 jax.config.update("jax_enable_x64", True)
 
 
-#: the test files, longest first (their summed ``--durations`` on 2 cores: test_multistep
-#: 373 s ... test_cells 37 s). ``-n 2 --dist loadfile`` hands whole files to the two workers
-#: in collection order, so longest first leaves neither worker with a long file at the end
-#: (longest-processing-time scheduling; measured: 962 / 964 s of tests per worker, wall time
-#: 997 -> 981 s against xdist's default order by number of tests). Files not listed follow,
-#: in their own order.
-LONGEST_FIRST = (
-    "test_multistep.py",
-    "test_gradients_1d.py",
-    "test_fluid_2d_runs.py",
-    "test_dam_break_elastic_wall.py",
-    "test_notebooks.py",
-    "test_hydrostatic_plate.py",
-    "test_shock_1d.py",
-    "test_coupled_2d_io.py",
-    "test_solid_2d.py",
-    "test_scenes_2d_io.py",
-    "test_io_run.py",
-    "test_gradients_2d.py",
-    "test_identify.py",
-    "test_cells.py",
-)
+#: the scheduling units of ``-n 2 --dist loadgroup``: a test file is one group (its module
+#: fixtures and the programs its tests compile stay in one worker), except the benchmarks'
+#: smoke runs, one group per script (each runs in its own process: nothing to share, and
+#: together they are the longest file). Their measured seconds on 2 cores (``--durations``,
+#: summed per group) order the groups longest first, so that neither worker is left with a
+#: long group at the end (longest-processing-time scheduling); a group not listed counts
+#: :data:`UNLISTED_S`.
+GROUP_SECONDS = {
+    "test_multistep.py": 323,
+    "test_gradients_1d.py": 221,
+    "test_fluid_2d_runs.py": 219,
+    "test_notebooks.py": 197,
+    "test_dam_break_elastic_wall.py": 171,
+    "test_hydrostatic_plate.py": 165,
+    "test_padding.py": 160,
+    "test_compile_once.py": 139,
+    "test_gradients_2d.py": 137,
+    "bench:gradients.py": 97,
+    "test_solid_2d.py": 81,
+    "bench:fluid_2d.py": 77,
+    "test_identify.py": 53,
+    "test_shock_1d.py": 52,
+    "test_cells.py": 49,
+    "test_io_run.py": 46,
+    "bench:compile_times.py": 44,
+    "test_scenes_2d_io.py": 43,
+    "bench:dam_break_elastic_wall.py": 28,
+    "bench:speed_vs_error_2d.py": 27,
+    "test_coupled_2d_io.py": 25,
+    "bench:coupled_profile.py": 24,
+    "bench:hard_cases_1d.py": 23,
+    "bench:dam_break_resolution.py": 23,
+    "bench:speed_vs_error_1d.py": 19,
+    "test_fluid_2d.py": 19,
+    "bench:convergence_1d.py": 18,
+    "test_fluid_1d.py": 15,
+    "bench:seed_m1000.py": 13,
+    "bench:shock_1d.py": 12,
+}
+UNLISTED_S = 30
+SMOKE_FILE = "test_benchmarks_smoke.py"
+
+
+def _group(item) -> str:
+    if item.path.name == SMOKE_FILE and hasattr(item, "callspec") and "script" in item.callspec.params:
+        return "bench:" + item.callspec.params["script"]
+    return item.path.name
 
 
 def pytest_configure(config):
-    # keep the collection order below (xdist's loadfile otherwise sorts files by test count)
+    # keep the collection order below (xdist otherwise sorts the groups by test count)
     if hasattr(config.option, "loadscopereorder"):
         config.option.loadscopereorder = False
 
 
+@pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(config, items):
-    rank = {name: k for k, name in enumerate(LONGEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: in-file order kept
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(_group(item)))
+    # stable sort: the order inside a group is the file's
+    items.sort(key=lambda item: -GROUP_SECONDS.get(_group(item), UNLISTED_S))
 
 
 @pytest.fixture
