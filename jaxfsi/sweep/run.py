@@ -88,7 +88,7 @@ def _culprit(scene, base, member, names: Sequence[str], detail: str) -> ValueErr
             value = getattr(value, part)
         try:
             alone = scene.build(override(base, name, repr(float(value))))
-            check_structure([_tree(scene.build(base)), _tree(alone)])
+            check_structure([tuple(scene.build(base)), tuple(alone)])
         except ValueError as err:  # a StructureMismatch, or this value alone is not a valid run
             if not isinstance(err, StructureMismatch):
                 continue
@@ -96,11 +96,6 @@ def _culprit(scene, base, member, names: Sequence[str], detail: str) -> ValueErr
                 f"{name} changes the run's structure ({detail}) and cannot vary in one sweep (run one sweep per value)"
             )
     return ValueError(f"the varied parameters {', '.join(names)} change the run's structure together ({detail})")
-
-
-def _tree(built):
-    model, scheme, fluid0, solid0 = built
-    return (model, scheme, fluid0, solid0)
 
 
 def sweep(
@@ -158,8 +153,11 @@ def sweep(
         built = [build(i, p) for i, p in enumerate(members)]
     steps = [sc.steps(p, s) for p, (_, s, _, _) in zip(members, built, strict=True)]
     if len(set(steps)) > 1:
-        raise ValueError(f"the members have different numbers of steps ({min(steps)} .. {max(steps)}); {names} set it")
-    trees = [_tree(x) for x in built]
+        raise ValueError(
+            f"the members have {min(steps)} to {max(steps)} steps: {', '.join(names)} must not change the number "
+            "of steps (the members share one time axis)"
+        )
+    trees = [tuple(x) for x in built]  # (model, scheme, fluid0, solid0)
     for i in range(1, b):
         try:
             check_structure([trees[0], trees[i]])
