@@ -48,6 +48,7 @@ import numpy as np
 from jax import Array, lax
 
 from .neighbours import Neighbours
+from .vec import pairwise
 
 _WORD = 32  # bits per mask word
 _UNROLL = 8  # candidates tested per loop iteration (divides _WORD)
@@ -208,19 +209,18 @@ def _strip_words(xq, cq, xs, start, strides, window: int, self_pos, radius):
     trips = (jnp.max(hi - lo) + _UNROLL - 1) // _UNROLL  # chunks of the longest strip
     r2 = radius * radius
 
+    lane = lax.iota(jnp.int32, _UNROLL)[:, None]  # (U, 1): the candidates of one chunk
+
     def chunk(j, words):
         r, t = j // trips, j % trips  # strip, chunk of _UNROLL candidates
-        base = lo[r] + t * _UNROLL
-        end = hi[r]
-        bits = jnp.zeros(nq, jnp.uint32)
-        for u in range(_UNROLL):
-            p = base + u
-            pc = jnp.minimum(p, ns - 1)
-            d2 = sum((xs[k][pc] - xq[k]) ** 2 for k in range(len(xs)))
-            ok = (p < end) & (d2 < r2)
-            if self_pos is not None:
-                ok = ok & (pc != self_pos)
-            bits = bits | (ok.astype(jnp.uint32) << u)
+        p = lo[r][None, :] + t * _UNROLL + lane  # (U, Q) candidate positions
+        pc = jnp.minimum(p, ns - 1)
+        d2 = sum((xs[k][pc] - xq[k][None, :]) ** 2 for k in range(len(xs)))
+        ok = (p < hi[r][None, :]) & (d2 < r2)
+        if self_pos is not None:
+            ok = ok & (pc != self_pos[None, :])
+        # the U bits of each query, OR-ed as a pairwise tree (element-wise: one fusion, few ops)
+        bits = pairwise(ok.astype(jnp.uint32) << lane.astype(jnp.uint32), jnp.bitwise_or)
         w = r * n_words + (t * _UNROLL) // _WORD
         shift = ((t * _UNROLL) % _WORD).astype(jnp.uint32)
         return lax.dynamic_update_index_in_dim(words, words[w] | (bits << shift), w, 0)
