@@ -20,52 +20,61 @@ jax.config.update("jax_enable_x64", True)
 
 
 #: the scheduling units of ``-n 2 --dist loadgroup``: a test file is one group (its module
-#: fixtures and the programs its tests compile stay in one worker), except the benchmarks'
-#: smoke runs, one group per script (each runs in its own process: nothing to share, and
-#: together they are the longest file). Their measured seconds on 2 cores (``--durations``,
-#: summed per group) order the groups longest first, so that neither worker is left with a
-#: long group at the end (longest-processing-time scheduling); a group not listed counts
-#: :data:`UNLISTED_S`.
+#: fixtures and the programs its tests compile stay in one worker), except the files in
+#: :data:`SPLIT`, one group per parameter (the benchmarks' smoke runs, each in its own
+#: process, and the notebooks: nothing to share, and together each is a long file). Their
+#: measured seconds on 2 cores (``--durations``, summed per group) order the groups longest
+#: first, so that neither worker is left with a long group at the end (longest-processing-time
+#: scheduling); a group not listed counts :data:`UNLISTED_S`.
 GROUP_SECONDS = {
     "test_multistep.py": 323,
     "test_gradients_1d.py": 221,
     "test_fluid_2d_runs.py": 219,
-    "test_notebooks.py": 197,
     "test_dam_break_elastic_wall.py": 171,
     "test_hydrostatic_plate.py": 165,
     "test_padding.py": 160,
     "test_compile_once.py": 139,
     "test_gradients_2d.py": 137,
-    "bench:gradients.py": 97,
+    "test_identify_starts.py": 105,
+    "test_notebooks.py[04_identify_plate.ipynb]": 106,
+    "test_benchmarks_smoke.py[gradients.py]": 97,
+    "test_sweep.py": 88,
     "test_solid_2d.py": 81,
-    "bench:fluid_2d.py": 77,
+    "test_benchmarks_smoke.py[fluid_2d.py]": 77,
+    "test_notebooks.py[06_sweep.ipynb]": 75,
     "test_identify.py": 53,
     "test_shock_1d.py": 52,
     "test_cells.py": 49,
     "test_io_run.py": 46,
-    "bench:compile_times.py": 44,
+    "test_benchmarks_smoke.py[compile_times.py]": 44,
     "test_scenes_2d_io.py": 43,
-    "bench:dam_break_elastic_wall.py": 28,
-    "bench:speed_vs_error_2d.py": 27,
+    "test_benchmarks_smoke.py[sweep_throughput.py]": 42,
+    "test_notebooks.py[02_multistep.ipynb]": 40,
+    "test_notebooks.py[03_identify_1d.ipynb]": 35,
+    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 28,
+    "test_benchmarks_smoke.py[speed_vs_error_2d.py]": 27,
     "test_coupled_2d_io.py": 25,
-    "bench:coupled_profile.py": 24,
-    "bench:hard_cases_1d.py": 23,
-    "bench:dam_break_resolution.py": 23,
-    "bench:speed_vs_error_1d.py": 19,
+    "test_benchmarks_smoke.py[coupled_profile.py]": 24,
+    "test_benchmarks_smoke.py[hard_cases_1d.py]": 23,
+    "test_benchmarks_smoke.py[dam_break_resolution.py]": 23,
+    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 19,
     "test_fluid_2d.py": 19,
-    "bench:convergence_1d.py": 18,
+    "test_benchmarks_smoke.py[convergence_1d.py]": 18,
+    "test_notebooks.py[01_shock_1d.ipynb]": 16,
     "test_fluid_1d.py": 15,
-    "bench:seed_m1000.py": 13,
-    "bench:shock_1d.py": 12,
+    "test_benchmarks_smoke.py[seed_m1000.py]": 13,
+    "test_benchmarks_smoke.py[shock_1d.py]": 12,
 }
 UNLISTED_S = 30
-SMOKE_FILE = "test_benchmarks_smoke.py"
+#: files whose parametrized tests are scheduled one group per parameter set
+SPLIT = ("test_benchmarks_smoke.py", "test_notebooks.py")
 
 
 def _group(item) -> str:
-    if item.path.name == SMOKE_FILE and hasattr(item, "callspec") and "script" in item.callspec.params:
-        return "bench:" + item.callspec.params["script"]
-    return item.path.name
+    name = item.path.name
+    if name in SPLIT and hasattr(item, "callspec"):
+        return f"{name}[{item.callspec.id}]"
+    return name
 
 
 def pytest_configure(config):
