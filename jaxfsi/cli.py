@@ -1,6 +1,7 @@
 """Command line: ``jaxfsi run SCENE [--set name=value ...] [--out DIR]``, ``jaxfsi run SCENE
 --resume DIR [--set t_end=T]``, ``jaxfsi show SCENE``,
-``jaxfsi list``, ``jaxfsi identify SCENE --data FILE.h5 --fit NAME[=GUESS] ...``.
+``jaxfsi list``, ``jaxfsi identify SCENE --data FILE.h5 --fit NAME[=GUESS] ... [--starts K]``,
+``jaxfsi sweep SCENE --vary NAME=LO:HI:N ... --out DIR`` (:mod:`jaxfsi.cli_sweep`).
 
 Bad parameters print one line on stderr and exit with status 2 (no traceback); a run that
 stops on NaN or blow-up prints one line and exits with status 3, its files kept.
@@ -47,6 +48,9 @@ def _parser() -> argparse.ArgumentParser:
     show.add_argument("scene")
     sub.add_parser("list", help="list the scenes")
     _identify_parser(sub)
+    from . import cli_sweep
+
+    cli_sweep.add_parser(sub)
     return ap
 
 
@@ -75,6 +79,9 @@ def _identify_parser(sub) -> None:
     idf.add_argument("--series", default="interface_displacement", help="monitored series to fit")
     idf.add_argument("--noise", default="auto", help="noise standard deviation of the series (auto: estimated)")
     idf.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "lbfgs", "adam"])
+    idf.add_argument(
+        "--starts", type=int, default=1, help="starting points fitted as one batch (Gauss-Newton; default 1)"
+    )
     idf.add_argument("--loss", default="least-squares", choices=["least-squares", "huber"])
     idf.add_argument("--max-iterations", type=int, default=None)
     idf.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
@@ -123,7 +130,7 @@ def _identify(args, scene) -> int:
     kw = {} if args.max_iterations is None else {"max_iterations": args.max_iterations}
     method = {"gauss-newton": GaussNewton, "lbfgs": LBFGS, "adam": Adam}[args.method](**kw)
     loss = Huber() if args.loss == "huber" else LeastSquares()
-    result = identify(scene.name, params, fit, obs, method=method, loss=loss)
+    result = identify(scene.name, params, fit, obs, method=method, loss=loss, starts=args.starts)
     out = args.out or f"runs/{scene.name}-identify"
     paths = result.save(out, plots=not args.no_plots)
     brief = result.to_json()
@@ -154,6 +161,10 @@ def main(argv: list[str] | None = None) -> int:
             for s in SCENES.values():
                 print(f"{s.name:24s} {s.summary}")
             return 0
+        if args.command == "sweep":
+            from . import cli_sweep
+
+            return cli_sweep.main(args)
         scene = get(args.scene)
         if args.command == "identify":
             return _identify(args, scene)
