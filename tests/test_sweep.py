@@ -208,3 +208,15 @@ def test_failure_names_the_member():
     recs["p_interface"][3, 1] = np.nan
     f = program.first_failure(recs)
     assert f.row == 3 and f.where == "fluid of member 1 (solid.E = 2)"
+
+
+def test_the_jaxfsi_command_has_sweep_and_starts(capsys):
+    """``jaxfsi sweep`` and ``jaxfsi identify --starts`` are wired into the one command: a
+    structural parameter is refused in one line with exit status 2 (nothing compiled)."""
+    from jaxfsi import cli
+
+    assert cli.main(["sweep", "shock-1d", "--vary", "solid.elements=10:20:2", "--out", "unused"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "solid.elements" in err[0]
+    identify = cli._parser()._subparsers._group_actions[0].choices["identify"]  # noqa: SLF001
+    assert "--starts" in identify.format_help()
