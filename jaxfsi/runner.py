@@ -121,6 +121,8 @@ def resume_scene(
             saved = checkpoint.read(f, scene.name, where)
     except OSError as err:
         detail = " ".join(str(err).split())
+        if "lock" in detail:
+            raise checkpoint.CheckpointError(f"{where} is open in another process (a run still going?)") from None
         raise checkpoint.CheckpointError(f"{where} cannot be read (damaged?): {detail}") from None
     given = saved.run["params"]
     try:

@@ -19,6 +19,7 @@ own :attr:`Scene.figures`.
     /mesh/solid/   2-D only, written once: X (n, 2) m, elements (n_el, n_en), cells (n_c, 4)
                    (each Q9 split into four 4-node quadrilaterals), cell_element (n_c,)
     /reference/    the scene's reference series on /series/t, where it has one
+    /checkpoint/   the last complete state, for ``--resume`` (:mod:`jaxfsi.io.checkpoint`)
 
 ``run.xdmf`` (2-D, with snapshots) describes the particles and the mesh as a time series for
 ParaView (:func:`jaxfsi.io.xdmf.write_xdmf`).

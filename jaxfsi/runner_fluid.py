@@ -11,6 +11,7 @@
     /momentum/     t, momentum_x, momentum_y (kg m/s per unit depth)
     /snapshots/    t; fluid/x (k, N, 2), fluid/v (k, N, 2), fluid/p (k, N), fluid/rho (k, N)
     /reference/    dam-break: Martin & Moyce's front on /series/t, and their points (T, Z)
+    /checkpoint/   the last complete state, for ``--resume`` (:mod:`jaxfsi.io.checkpoint`)
 """
 
 from __future__ import annotations

@@ -28,10 +28,11 @@ from jaxfsi.io import checkpoint
 from jaxfsi.runner import resume_scene, run_scene
 from jaxfsi.runner_coupled import CoupledRun
 from jaxfsi.scenes import dam_break_elastic_wall as dbw
+from jaxfsi.scenes import registry, still_tank
 from jaxfsi.scenes import shock_1d as sc
-from jaxfsi.scenes import still_tank
 from jaxfsi.scenes.params import Precision, unflatten
 from jaxfsi.scenes.tank_2d import Fluid2DParams
+from jaxfsi.simulate import FlowProgram
 
 #: largest relative difference allowed between a resumed and an uninterrupted run's series
 #: (float64; measured: 0, the same compiled chunks from the same state)
@@ -174,7 +175,9 @@ def test_resumed_2d_run_equals_the_uninterrupted_one(tmp_path):
 
 def test_resumed_fluid_run_equals_the_uninterrupted_one(tmp_path):
     """The 2-D fluid kind (still-tank at the size of test_scenes_2d_io, float64, 3 chunks):
-    the last checkpoint unnamed, as above; resumed from the one before."""
+    the last checkpoint unnamed, as above; resumed from the one before. Then lists grown
+    before a checkpoint (static capacities): the resumed program takes the saved ones and
+    rebuilds the template's lists with them, so that the saved leaves fit."""
     p = unflatten(still_tank.StillTankParams, STILL)
     run_scene(still_tank.NAME, p, tmp_path / "whole", progress=False, plots=False)
     shutil.copytree(tmp_path / "whole", tmp_path / "resumed")
@@ -185,6 +188,17 @@ def test_resumed_fluid_run_equals_the_uninterrupted_one(tmp_path):
     assert 0 < summary["resumed_from"]["step"] < summary["steps"]
     a, b = _appended(tmp_path / "whole" / "run.h5"), _appended(tmp_path / "resumed" / "run.h5")
     assert _largest_difference(a, b) <= RTOL
+
+    model, cfg, fluid0 = registry.get(still_tank.NAME).build(p)
+    program = FlowProgram(model, cfg, fluid0, still_tank.monitor_fn(p), 100.0)
+    state, _ = program.start()  # the run's compiled start
+    host = program.host_values()
+    host["capacities"] = {**host["capacities"], "capacity": cfg.capacity + 8}
+    template = program.restore(state, host)
+    assert program.cfg.capacity == cfg.capacity + 8 and program.host_values() == host
+    assert template.lists.pairs.idx.shape[0] == cfg.capacity + 8
+    with pytest.raises(checkpoint.CheckpointError, match="lists.pairs.idx"):
+        checkpoint.restored(template, checkpoint.state_leaves(state))
 
 
 def _first_checkpoint(path, proc, timeout=120.0) -> None:
