@@ -98,6 +98,8 @@ def _stopped(monkeypatch, after: int):
 
 @pytest.fixture(scope="module")
 def shock(tmp_path_factory):
+    """The uninterrupted shock-1d run (conftest's size, 16 chunks, a checkpoint every 3rd):
+    (params, its directory, its summary)."""
     p = sc.Shock1DParams()
     p = dataclasses.replace(
         p,
