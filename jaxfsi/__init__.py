@@ -8,7 +8,9 @@ The package is organised by dependency order:
   coupling schemes (same-step, MGC, ...);
 - :mod:`jaxfsi.scenes`    functions that build a model and its initial state;
 - :mod:`jaxfsi.reference` exact and published solutions, independent of the solvers;
-- :mod:`jaxfsi.io`        HDF5 output, plots, progress (host side only).
+- :mod:`jaxfsi.io`        HDF5 output, plots, progress (host side only);
+- :mod:`jaxfsi.sweep`     many runs of one structure as one batched, device-sharded program
+  (with :mod:`jaxfsi.diff`, the runners and the command line: the top).
 
 Precision follows the inputs: arrays built in float64 (with ``jax_enable_x64``) give a
 float64 run, float32 inputs a float32 run. The library never changes ``jax.config``.

@@ -5,7 +5,8 @@ source (``ast``, nothing imported):
   meet only in the coupling; the references are independent of the solvers);
 - coupling sits on fluid and solid; scenes and the host loops (simulate, hostloop) on coupling;
 - io (host-side output) is imported by no solver layer (fluid, solid, coupling, reference);
-- diff, cli and the runners are the top: nothing below imports them.
+- diff, sweep, the command line and the runners are the top: nothing below imports them
+  (diff's batched starts use sweep's device placement).
 
 Imports inside functions count as well as those at the top of a module.
 """
@@ -20,7 +21,7 @@ ROOT = Path(__file__).resolve().parents[1] / "jaxfsi"
 #: helpers every layer may use: errors, the masked scan, the compilation cache, the package root
 BASE = {"jaxfsi", "errors", "scan", "compilation"}
 SOLVERS = {"fluid", "solid", "coupling", "reference"}
-TOP = {"diff", "cli", "runner", "runner_coupled", "runner_fluid"}
+TOP = {"diff", "cli", "cli_sweep", "runner", "runner_coupled", "runner_fluid", "sweep"}
 
 #: what each part may import besides itself and BASE
 ALLOWED = {
@@ -36,7 +37,7 @@ ALLOWED = {
     "scenes": {"fluid", "solid", "coupling", "reference", "io"},
     "simulate": {"fluid", "solid", "coupling", "io", "hostloop"},
     "hostloop": {"fluid", "solid", "coupling", "io", "simulate"},
-    "diff": {"fluid", "solid", "coupling", "reference", "io", "scenes", "simulate", "hostloop"},
+    "diff": {"fluid", "solid", "coupling", "reference", "io", "scenes", "simulate", "hostloop", "sweep"},
 }
 
 
