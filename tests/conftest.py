@@ -43,7 +43,7 @@ GROUP_SECONDS = {
     "test_benchmarks_smoke.py[gradients.py]": 55,
     "test_io_run.py": 53,
     "test_identify.py": 47,
-    "test_notebooks.py[04_identify_plate.ipynb]": 45,
+    "test_notebooks.py[04_identify_plate.ipynb]": 185,
     "test_cells.py": 44,
     "test_sweep.py": 41,
     "test_notebooks.py[02_multistep.ipynb]": 40,
@@ -63,7 +63,7 @@ GROUP_SECONDS = {
     "test_fluid_1d.py": 12,
     "test_benchmarks_smoke.py[convergence_1d.py]": 11,
     "test_inputs_cli.py": 11,
-    "test_notebooks.py[03_identify_1d.ipynb]": 11,
+    "test_notebooks.py[03_identify_1d.ipynb]": 55,
     "test_benchmarks_smoke.py[shock_1d.py]": 10,
     "test_kernel_eos_riemann.py": 10,
 }
