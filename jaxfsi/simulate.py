@@ -147,6 +147,14 @@ def coupled_failure(recs: dict[str, np.ndarray], energy_scale: float, blow_up: f
     return Failure(row, kind, where)
 
 
+def energy_scale(rec0: dict[str, np.ndarray]) -> float:
+    """A coupled run's initial blow-up scale (J) from its initial record (one row): the
+    initial energy plus gravity's potential energies (they can turn into kinetic energy)."""
+    e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
+    gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
+    return max(abs(e0) + gravity, 1e-30)
+
+
 class CoupledProgram(ChunkProgram):
     """A coupled run: ``scheme`` stepping ``model`` from ``fluid0``, ``solid0``.
 
@@ -161,9 +169,7 @@ class CoupledProgram(ChunkProgram):
     def start(self):
         self.aux, state, rec = _coupled_start(self.model, self.scheme, self.fluid0, self.solid0)
         rec0 = {k: v[None] for k, v in records_to_numpy(jax.device_get(rec)).items()}
-        e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
-        gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
-        self.scale = max(abs(e0) + gravity, 1e-30)
+        self.scale = energy_scale(rec0)
         return state, rec0
 
     def chunk(self, state, n, length):

@@ -33,7 +33,14 @@ import numpy as np
 from ..coupling.system import CoupledState
 from ..fluid import verlet
 from ..hostloop import ChunkProgram, Failure
-from ..simulate import CoupledProgram, _coupled_chunk, _coupled_rebuilt, _coupled_start, records_to_numpy
+from ..simulate import (
+    CoupledProgram,
+    _coupled_chunk,
+    _coupled_rebuilt,
+    _coupled_start,
+    energy_scale,
+    records_to_numpy,
+)
 from .devices import padded_size, shard
 
 
@@ -146,15 +153,6 @@ _MAX = (
 )
 
 
-def _energy_scale(rec0: dict[str, np.ndarray]) -> float:
-    """A coupled run's blow-up scale from its initial record (J): as
-    :meth:`jaxfsi.simulate.CoupledProgram.start` sets it, the initial energy plus gravity's
-    potential energies."""
-    e0 = sum(float(rec0[k][0]) for k in ("fluid_kinetic", "fluid_internal", "solid_kinetic", "solid_strain"))
-    gravity = abs(float(rec0["fluid_potential"][0])) + abs(float(rec0["solid_potential"][0]))
-    return max(abs(e0) + gravity, 1e-30)
-
-
 class BatchedProgram(ChunkProgram):
     """``members`` (each a :class:`~jaxfsi.simulate.CoupledProgram` of one structure) as one
     vmapped program, the batch padded to ``pad_to`` members (default: its own size), rounded
@@ -196,7 +194,7 @@ class BatchedProgram(ChunkProgram):
         flat = records_to_numpy(jax.device_get(rec))
         rec0 = self._rows_first({k: v[:, None] for k, v in flat.items()})
         for i, m in enumerate(self.members):
-            m.scale = _energy_scale(self._member(rec0, i))
+            m.scale = energy_scale(self._member(rec0, i))
         return BatchedState(state), rec0
 
     def chunk(self, state: BatchedState, n, length):
