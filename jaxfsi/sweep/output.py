@@ -47,19 +47,26 @@ def fixed_parameters(result) -> dict:
     return {k: v for k, v in flatten(result.params[0]).items() if k not in result.names}
 
 
+def run_info(result) -> dict:
+    """What the sweep ran: scene, scheme, steps, batch, varied names, devices."""
+    return {
+        "scene": result.scene,
+        "scheme": result.scheme,
+        "m": result.m,
+        "dt_f": result.dt_f,
+        "dt_s": result.dt_s,
+        "steps": result.steps,
+        "batch": result.batch,
+        "varied": list(result.names),
+        "devices": result.devices,
+    }
+
+
 def summary(result) -> dict:
     wall = result.wall_time_s
     return _finite(
         {
-            "scene": result.scene,
-            "scheme": result.scheme,
-            "m": result.m,
-            "dt_f": result.dt_f,
-            "dt_s": result.dt_s,
-            "steps": result.steps,
-            "batch": result.batch,
-            "varied": list(result.names),
-            "devices": result.devices,
+            **run_info(result),
             "device_count": len(result.devices),
             "pieces": result.pieces,
             "padded_batch": result.padded_batch,
@@ -89,15 +96,7 @@ def write(result, out: str | Path, plots: bool = True) -> list[Path]:
     out.mkdir(parents=True, exist_ok=True)
     attrs = {
         **fixed_parameters(result),
-        "scene": result.scene,
-        "scheme": result.scheme,
-        "m": result.m,
-        "dt_f": result.dt_f,
-        "dt_s": result.dt_s,
-        "steps": result.steps,
-        "batch": result.batch,
-        "varied": list(result.names),
-        "devices": result.devices,
+        **run_info(result),
         "jaxfsi_version": __version__,
         "jax_version": jax.__version__,
         "numpy_version": np.__version__,
