@@ -117,3 +117,36 @@ def run_records(params, steps=None):
     n = steps or get(sc.NAME).steps(params, scheme)
     out = simulate(model, scheme, f0, s0, n, progress=False)
     return out.records, model, scheme
+
+
+# --- optional per-test compile profile: JAXFSI_TEST_PROFILE=FILE appends one JSON line per
+# test (its seconds, and the seconds and names of what it traced, lowered and compiled)
+_PROFILE = os.environ.get("JAXFSI_TEST_PROFILE")
+if _PROFILE:
+    import json
+    import time
+
+    _events: dict = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "names": []}
+    _KEYS = {
+        "/jax/core/compile/jaxpr_trace_duration": "trace",
+        "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
+        "/jax/core/compile/backend_compile_duration": "compile",
+    }
+
+    def _listen(event, duration, **kwargs):
+        key = _KEYS.get(event)
+        if key:
+            _events[key] += duration
+            if key == "compile":
+                _events["names"].append((str(kwargs.get("fun_name", "?")), round(duration, 2)))
+
+    jax.monitoring.register_event_duration_secs_listener(_listen)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _events.update(trace=0.0, lower=0.0, compile=0.0, names=[])
+        t0 = time.perf_counter()
+        yield
+        row = dict(test=item.nodeid, seconds=time.perf_counter() - t0, **_events)
+        with open(_PROFILE, "a") as f:
+            f.write(json.dumps(row) + "\n")

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from jaxfsi.diff import FitParameter, IdentificationProblem, NoCheckpoint, Observation, identify
-from jaxfsi.diff.starts import residuals_and_jacobians, start_points
+from jaxfsi.diff.starts import BatchEvaluator, start_points
 from jaxfsi.scenes import shock_1d as sc
 
 E_TRUE = 67.5e9
@@ -65,8 +65,8 @@ def test_starts_as_one_batch(observation):
     assert "starts" in res.to_json()
 
     problem = IdentificationProblem("shock-1d", small(), FIT, observation, checkpoint=NoCheckpoint())
-    z = jnp.asarray(start_points(problem.z_lower, problem.z_upper, 3))
-    r_b, J_b = residuals_and_jacobians(problem.model, z, *problem._data)
+    z = start_points(problem.z_lower, problem.z_upper, 3)
+    r_b, J_b = BatchEvaluator(problem, 3)(z)  # as the batched fit calls it (its compiled program)
     for i in range(3):
         r, J = problem.residuals_and_jacobian(z[i])
         dr = float(jnp.max(jnp.abs(r_b[i] - r)) / jnp.max(jnp.abs(r)))

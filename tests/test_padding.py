@@ -61,14 +61,19 @@ def test_padded_steps_equal_unpadded(scene):
 
 def test_gradient_through_a_padded_step(scene):
     """Reverse mode through one padded RK2 step: finite and equal to the unpadded derivative
-    (the zero-volume entries must not leak a NaN into the cotangents)."""
+    (the zero-volume entries must not leak a NaN into the cotangents). The unpadded derivative
+    is taken in forward mode (jax.jvp): the same number from a program that compiles in about
+    a third of the reverse-mode one's time."""
     model, cfg, f0 = scene
 
     # the lists do not depend on c0: built once, outside the differentiated step (tracing
     # the list build through reverse mode only added compile time)
     padded = verlet.build(cfg, f0.x, model.walls.rigid.x)
-    plain = verlet.build(dataclasses.replace(cfg, pad_multiple=1), f0.x, model.walls.rigid.x)
-    assert padded.pairs.idx.shape[1] > plain.pairs.idx.shape[1] == f0.x.shape[0]
+    n = f0.x.shape[0]
+    assert padded.pairs.idx.shape[1] > n and int(jnp.max(padded.pairs.idx[:, :n])) < n
+    # the unpadded lists: the real columns (no real particle lists a padding entry)
+    pairs = Neighbours(idx=padded.pairs.idx[:, :n], mask=padded.pairs.mask[:, :n])
+    plain = eqx.tree_at(lambda t: t.pairs, padded, pairs)
 
     def energy_after_step(c0, lists):
         m = eqx.tree_at(lambda t: t.fluid.eos.c0, model, c0)
@@ -78,8 +83,8 @@ def test_gradient_through_a_padded_step(scene):
         return kin + internal
 
     c0 = model.fluid.eos.c0
-    grad = jax.jit(jax.grad(energy_after_step))
-    ga, gb = grad(c0, padded), grad(c0, plain)
+    ga = jax.jit(jax.grad(energy_after_step))(c0, padded)
+    _, gb = jax.jit(lambda c: jax.jvp(lambda c: energy_after_step(c, plain), (c,), (jnp.ones_like(c),)))(c0)
     assert bool(jnp.isfinite(ga)) and float(jnp.abs(ga)) > 0.0
     np.testing.assert_allclose(ga, gb, rtol=1e-9)
 
