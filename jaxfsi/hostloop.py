@@ -7,7 +7,8 @@ flatten to NumPy arrays, where a record says NaN or blow-up, the neighbour lists
 carries and how to grow them. :func:`run_chunks` runs ``steps`` steps of it:
 
 - a chunk whose lists overflowed is re-run from its start with grown buffers (a neighbour
-  is never dropped); a particle outside the search grid stops the run;
+  is never dropped), and initial lists that overflowed start the run again with grown
+  buffers; a particle outside the search grid stops the run;
 - a NaN or blow-up stops the run with :class:`~jaxfsi.errors.SimulationError` naming the
   step and the subdomain, after ``on_chunk`` received the chunk's valid rows;
 - a progress bar on stderr for runs longer than a couple of seconds;
@@ -75,6 +76,11 @@ class ChunkProgram(abc.ABC):
     def cleared(self, state):
         """``state`` with its lists' status flags cleared (before a chunk)."""
         return state
+
+    def grow(self, lists) -> None:
+        """Grow the program's list capacities to what ``lists`` found (the next call of
+        :meth:`start` or :meth:`chunk` uses them)."""
+        raise NotImplementedError
 
     def regrow(self, state, lists):
         """After a chunk whose ``lists`` overflowed: the program grows its capacities and
@@ -186,6 +192,23 @@ def run_chunks(
     chunk = max(1, min(chunk or steps, steps - first))
     with CompileMeter() as meter:
         state, rec0 = program.start()
+        reallocs = 0
+        lists = program.lists(state) if restart is None else None
+        while lists is not None and bool(lists.overflow):
+            # the initial lists did not fit their buffers: grow them and start again, so that
+            # the initial record is that of complete lists and no chunk is compiled for
+            # buffers known to be too small
+            if int(lists.outside) > 0:
+                raise SimulationError(
+                    f"{int(lists.outside)} particles outside the domain box at the start in the fluid",
+                    0,
+                    "fluid",
+                    float(np.asarray(state.t)),
+                )
+            program.grow(lists)
+            state, rec0 = program.start()
+            reallocs += 1
+            lists = program.lists(state)
         if restart is None:
             if on_chunk:
                 on_chunk(rec0, state)
@@ -193,7 +216,7 @@ def run_chunks(
         else:
             state = restart.state(program.restore(state, restart.host))
             parts = []
-        done, builds, reallocs, kept = first, program.initial_builds, 0, 0
+        done, builds, kept = first, program.initial_builds, 0
         wall, rerun = 0.0, 0.0
         bar = Progress(steps - first, label=label, enabled=progress)
         try:

@@ -191,8 +191,11 @@ class CoupledProgram(ChunkProgram):
     def cleared(self, state):
         return state if state.lists is None else _clear(state)
 
-    def regrow(self, state, lists):
+    def grow(self, lists):
         self.scheme = self.scheme.grown(lists)
+
+    def regrow(self, state, lists):
+        self.grow(lists)
         return _coupled_rebuilt(self.model, self.scheme, state)
 
     def host_values(self) -> dict:
@@ -307,8 +310,11 @@ class FlowProgram(ChunkProgram):
     def cleared(self, state):
         return _clear(state)
 
-    def regrow(self, state, lists):
+    def grow(self, lists):
         self.cfg = self.cfg.grown(lists)
+
+    def regrow(self, state, lists):
+        self.grow(lists)
         fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
         return eqx.tree_at(lambda s: s.lists, state, fresh)
 

@@ -62,10 +62,11 @@ def test_interface_follows_a_rigid_rotation():
 
 
 def test_list_reuse_and_regrowth_change_nothing(reused):
-    """Rebuilding every step (skin 0) from buffers too small at the start (chunks re-run with
-    grown capacities) gives the same particles and obstacle as the reused lists (float64)."""
+    """Rebuilding every step (skin 0) from buffers too small at the start (the run started
+    again with grown capacities; the re-run of a chunk that overflows later is
+    tests/test_hostloop.py's) gives the same particles and obstacle as the reused lists
+    (float64)."""
     every = dataclasses.replace(COARSE, fluid=dataclasses.replace(COARSE.fluid, skin=0.0))
-    # four chunks: the overflow shows after the first, not after the whole run
     _, _, a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2), chunks=4)
     _, _, b = reused
     assert a.builds == a.steps and b.builds < a.builds / 3

@@ -23,9 +23,9 @@ def _run(params, cfg_change=None, steps=60):
 
 def test_list_reuse_and_reallocation_change_nothing():
     """A Verlet skin (lists reused) gives the same particles as rebuilding every step from
-    buffers too small at the start (chunks re-run after reallocation), float64. (One
-    reference run covers both the every-step rebuild and the reallocation: three compiles
-    instead of four.)"""
+    buffers too small at the start (the run started again with grown buffers), float64. (One
+    reference run covers both the every-step rebuild and the reallocation: two chunk
+    compiles.)"""
     base = still_tank.StillTankParams(precision=Precision.FLOAT64, t_end=1.0)
     moving = dataclasses.replace(base, depth=0.2, fluid=dataclasses.replace(base.fluid, dx=0.02, g=9.81))
     every = dataclasses.replace(moving, fluid=dataclasses.replace(moving.fluid, skin=0.0))
