@@ -141,7 +141,7 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         "dtype": str(f0.x.dtype),
     }
     if profile:
-        res["profile_ms"] = _profile(model, cfg, state)
+        res["profile_ms"] = _profile(model, cfg, state, build)
     return res
 
 
@@ -171,12 +171,13 @@ def policy_child(n: int, skin: float, t_end: float) -> dict:
     }
 
 
-def _profile(model, cfg, state) -> dict:
-    """Median time (ms) of each part of one step, each compiled on its own."""
+def _profile(model, cfg, state, build) -> dict:
+    """Median time (ms) of each part of one step, each compiled on its own (``build``: the
+    compiled list build of ``cfg``, positions -> lists)."""
     import jax
     import numpy as np
 
-    from jaxfsi.fluid import boundary, flow, padding, verlet
+    from jaxfsi.fluid import boundary, flow, padding
     from jaxfsi.fluid import rates as fr
 
     m, lists = model.fluid, state.lists
@@ -184,7 +185,7 @@ def _profile(model, cfg, state) -> dict:
     facets = boundary.assemble_facets(boundary.no_facets(2, f.x.dtype), model.walls, f)
 
     def t(fn, *args):
-        fn = jax.jit(fn)
+        """Median time of the compiled ``fn`` on ``args`` (7 calls after a warm-up), ms."""
         jax.block_until_ready(fn(*args))
         ts = []
         for _ in range(7):
@@ -193,29 +194,31 @@ def _profile(model, cfg, state) -> dict:
             ts.append(time.perf_counter() - t0)
         return float(np.median(ts)) * 1e3
 
-    fields = jax.jit(lambda s: fr.particle_fields(m, s, lists.pairs))(f)
-    relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets))(f, fields)
+    # each part compiled once: the same program gives the next part's inputs and its timing
+    gradient_pass = jax.jit(lambda s: fr.particle_fields(m, s, lists.pairs))
+    facet_relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets))
+    fields = gradient_pass(f)
+    relation = facet_relation(f, fields)
     v0 = jax.numpy.zeros(facets.count, f.x.dtype)
     c = jax.jit(lambda s, fl, r: fr._correction(m, s, lists.pairs, fl, r))(f, fields, relation)
+    flux_pass = jax.jit(
+        lambda s, fl, c: fr._pair_flux(m, s, fl, lists.pairs, lambda v: fr._apply_correction(c, lists.facets, v, False))
+    )
     return {
-        "neighbour_build": t(lambda x: verlet.build(cfg, x, model.walls.rigid.x), f.x),
-        "gradient_pass": t(lambda s: fr.particle_fields(m, s, lists.pairs), f),
-        "facet_relation": t(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets), f, fields),
-        "flux_pass": t(
-            lambda s, fl, c: fr._pair_flux(
-                m, s, fl, lists.pairs, lambda v: fr._apply_correction(c, lists.facets, v, False)
-            ),
+        "neighbour_build": t(build, state.fluid.x),
+        "gradient_pass": t(gradient_pass, f),
+        "facet_relation": t(facet_relation, f, fields),
+        "flux_pass": t(flux_pass, f, fields, c),
+        "stage_rates_with_walls": t(
+            jax.jit(lambda s, fl, r: fr.stage_rates(m, s, lists.pairs, fl, facets, r, v0, slice(0, 0))),
             f,
             fields,
-            c,
-        ),
-        "stage_rates_with_walls": t(
-            lambda s, fl, r: fr.stage_rates(m, s, lists.pairs, fl, facets, r, v0, slice(0, 0)), f, fields, relation
+            relation,
         ),
         "whole_step_fixed_lists": t(
-            lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets), f
+            jax.jit(lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets)), f
         ),
-        "whole_step": t(lambda s: flow.step(model, cfg, s), state),
+        "whole_step": t(jax.jit(lambda s: flow.step(model, cfg, s)), state),
     }
 
 
