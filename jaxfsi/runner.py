@@ -35,7 +35,7 @@ import h5py
 import jax
 import numpy as np
 
-from . import __version__
+from . import __version__, partition
 from .compilation import CompileMeter, cache_status, enable_cache
 from .hostloop import Restart
 from .io import checkpoint
@@ -151,6 +151,8 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
     every = getattr(params, "checkpoint_every", CHECKPOINT_EVERY)
     if not (isinstance(every, int) and every >= 0):
         raise ValueError(f"checkpoint_every must be an integer >= 0 (got {every!r})")
+    requested = getattr(params, "devices", 1)
+    partition.resolve(requested, 0)  # a bad count is an error before anything is compiled
     enable_cache(enabled=cache)
     with CompileMeter() as meter:
         run = (FluidRun if scene.kind == "fluid" else CoupledRun)(scene, params, magnification)
@@ -161,7 +163,8 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
             chunk, at = resumed.chunk, resumed.saved
             if run.steps <= at.steps:
                 raise ValueError(_nothing_to_run(out, at, params.t_end))
-        info = {"scene": name, **run.info(), "precision": scene.precision(params)}
+        devices = partition.resolve(requested, run.particles)
+        info = {"scene": name, **run.info(), "precision": scene.precision(params), "devices": devices}
         out = Path(out) if out is not None else None
         writer = None
         if out is not None:
@@ -195,7 +198,7 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
             saving["seconds"] += time.perf_counter() - t0
             saving["count"] += 1
 
-        kw = {"checkpoint": save if saves is not None else None, "checkpoint_every": every}
+        kw = {"checkpoint": save if saves is not None else None, "checkpoint_every": every, "devices": devices}
         if resumed is not None:
             at = resumed.saved
             kw["restart"] = Restart(at.steps, at.host, lambda template: checkpoint.restored(template, at.leaves))

@@ -139,6 +139,11 @@ class CoupledRun:
         self.frames: list[tuple] = []  # 2-D: (t, x, p, u, stress) of each snapshot
         self.cumulative = {"interface": 0.0, "walls": 0.0}
 
+    @property
+    def particles(self) -> int:
+        """The run's fluid particle count."""
+        return int(self.fluid0.x.shape[0])
+
     def info(self) -> dict:
         s = self.scheme
         return {"scheme": s.name, "m": s.m, "dt_f": float(s.dt_f), "dt_s": float(s.dt_s), "steps": self.steps}

@@ -109,6 +109,11 @@ class FluidRun:
         self.n_snap = params.snapshots
         self.frames: list[tuple[float, np.ndarray, np.ndarray]] = []  # (t, x, p) of each snapshot
 
+    @property
+    def particles(self) -> int:
+        """The run's fluid particle count."""
+        return int(self.fluid0.x.shape[0])
+
     def info(self) -> dict:
         return {
             "dtype": str(np.asarray(self.fluid0.x).dtype),

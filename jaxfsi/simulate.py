@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from . import partition
 from .compilation import CompileStats
 from .coupling.schemes.base import AbstractScheme
 from .coupling.system import CoupledModel, CoupledState, StepRecord
@@ -161,19 +162,28 @@ class CoupledProgram(ChunkProgram):
     The blow-up scale is the initial energy plus gravity's potential (it can turn into
     kinetic energy) plus the work done so far on the fluid's moving walls."""
 
-    def __init__(self, model: CoupledModel, scheme: AbstractScheme, fluid0, solid0, blow_up: float):
+    def __init__(self, model: CoupledModel, scheme: AbstractScheme, fluid0, solid0, blow_up: float, devices: int = 1):
         self.model, self.scheme, self.fluid0, self.solid0, self.blow_up = model, scheme, fluid0, solid0, blow_up
         self.aux = None
         self.scale = 1e-30
+        self.mesh = partition.particle_mesh(devices)
+
+    def _placed(self, state):
+        """``state`` on the program's device mesh (:mod:`jaxfsi.partition`; one device: as is)."""
+        if self.mesh is None or state.lists is None:
+            return state
+        return partition.place(state, self.mesh, self.fluid0.x.shape[0], state.lists.pairs.idx.shape[1])
 
     def start(self):
         self.aux, state, rec = _coupled_start(self.model, self.scheme, self.fluid0, self.solid0)
+        state = self._placed(state)
         rec0 = {k: v[None] for k, v in records_to_numpy(jax.device_get(rec)).items()}
         self.scale = energy_scale(rec0)
         return state, rec0
 
     def chunk(self, state, n, length):
-        return _coupled_chunk(self.model, self.scheme, self.aux, state, jnp.int32(n), length=length)
+        new, rec = _coupled_chunk(self.model, self.scheme, self.aux, state, jnp.int32(n), length=length)
+        return self._placed(new), rec
 
     def flatten(self, records):
         return records_to_numpy(jax.device_get(records))
@@ -196,7 +206,7 @@ class CoupledProgram(ChunkProgram):
 
     def regrow(self, state, lists):
         self.grow(lists)
-        return _coupled_rebuilt(self.model, self.scheme, state)
+        return self._placed(_coupled_rebuilt(self.model, self.scheme, state))
 
     def host_values(self) -> dict:
         return {"scale": self.scale, "capacities": capacities(getattr(self.scheme, "search", None))}
@@ -206,7 +216,7 @@ class CoupledProgram(ChunkProgram):
         caps = host.get("capacities")
         if caps is not None and caps != capacities(self.scheme.search):
             self.scheme = dataclasses.replace(self.scheme, search=with_capacities(self.scheme.search, caps))
-            state = _coupled_rebuilt(self.model, self.scheme, state)
+            state = self._placed(_coupled_rebuilt(self.model, self.scheme, state))
         return state
 
 
@@ -240,6 +250,7 @@ def simulate(
     restart: Restart | None = None,
     checkpoint=None,
     checkpoint_every: int = 1,
+    devices: int = 1,
 ) -> RunOutput:
     """Run ``steps`` macro steps of ``scheme`` from the initial fluid and solid states, in
     chunks of ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
@@ -250,8 +261,10 @@ def simulate(
     :class:`SimulationError` naming the step and the subdomain. ``restart``, ``checkpoint``
     and ``checkpoint_every``: continue from a saved state, save it
     (:func:`jaxfsi.hostloop.run_chunks`); ``steps`` is then the run's last step.
+    ``devices``: a 2-D run's particle axis split over the first that many devices
+    (:mod:`jaxfsi.partition`; the solid replicated).
     """
-    program = CoupledProgram(model, scheme, fluid0, solid0, blow_up)
+    program = CoupledProgram(model, scheme, fluid0, solid0, blow_up, devices)
     kw = {"restart": restart, "checkpoint": checkpoint, "checkpoint_every": checkpoint_every}
     out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label, **kw)
     return RunOutput(
@@ -280,18 +293,27 @@ class FlowProgram(ChunkProgram):
 
     initial_builds = 1
 
-    def __init__(self, model: flow.FlowModel, cfg: verlet.SearchConfig, fluid0: FluidState, monitor, blow_up):
+    def __init__(
+        self, model: flow.FlowModel, cfg: verlet.SearchConfig, fluid0: FluidState, monitor, blow_up, devices: int = 1
+    ):
         self.model, self.cfg, self.fluid0, self.monitor, self.blow_up = model, cfg, fluid0, monitor, blow_up
+        self.mesh = partition.particle_mesh(devices)
+
+    def _placed(self, state):
+        """``state`` on the program's device mesh (:mod:`jaxfsi.partition`; one device: as is)."""
+        return partition.place(state, self.mesh, self.fluid0.x.shape[0], state.lists.pairs.idx.shape[1])
 
     def start(self):
         state, rec = _flow_start(self.model, self.cfg, self.monitor, self.fluid0)
+        state = self._placed(state)
         rec0 = {k: v[None] for k, v in flow.flatten_record(rec).items()}
         self.e0 = float(rec0["kinetic"][0] + rec0["internal"][0] + rec0["potential"][0])
         self.scale = abs(self.e0) + 1e-30 + abs(float(rec0["potential"][0]))
         return state, rec0
 
     def chunk(self, state, n, length):
-        return _flow_chunk(self.model, self.cfg, self.monitor, state, jnp.int32(n), length=length)
+        new, rec = _flow_chunk(self.model, self.cfg, self.monitor, state, jnp.int32(n), length=length)
+        return self._placed(new), rec
 
     def flatten(self, records):
         return flow.flatten_record(records)
@@ -316,7 +338,7 @@ class FlowProgram(ChunkProgram):
     def regrow(self, state, lists):
         self.grow(lists)
         fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-        return eqx.tree_at(lambda s: s.lists, state, fresh)
+        return self._placed(eqx.tree_at(lambda s: s.lists, state, fresh))
 
     def host_values(self) -> dict:
         return {"e0": self.e0, "scale": self.scale, "capacities": capacities(self.cfg)}
@@ -326,7 +348,7 @@ class FlowProgram(ChunkProgram):
         if host["capacities"] != capacities(self.cfg):
             self.cfg = with_capacities(self.cfg, host["capacities"])
             fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-            state = eqx.tree_at(lambda s: s.lists, state, fresh)
+            state = self._placed(eqx.tree_at(lambda s: s.lists, state, fresh))
         return state
 
 
@@ -360,6 +382,7 @@ def simulate_flow(
     restart: Restart | None = None,
     checkpoint=None,
     checkpoint_every: int = 1,
+    devices: int = 1,
 ) -> FlowOutput:
     """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``, in chunks of
     ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
@@ -369,9 +392,10 @@ def simulate_flow(
     not recompile). A chunk whose lists overflowed is re-run from its start with the grown
     capacities. NaN, a blow-up, or a particle outside the grid box raises
     :class:`SimulationError` naming the step. ``restart``, ``checkpoint``, ``checkpoint_every``:
-    as for :func:`simulate`.
+    as for :func:`simulate`. ``devices``: the particle axis split over the first that many
+    devices (:mod:`jaxfsi.partition`).
     """
-    program = FlowProgram(model, cfg, fluid0, monitor, blow_up)
+    program = FlowProgram(model, cfg, fluid0, monitor, blow_up, devices)
     kw = {"restart": restart, "checkpoint": checkpoint, "checkpoint_every": checkpoint_every}
     out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label, **kw)
     return FlowOutput(

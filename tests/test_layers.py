@@ -18,8 +18,9 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1] / "jaxfsi"
 
-#: helpers every layer may use: errors, the masked scan, the compilation cache, the package root
-BASE = {"jaxfsi", "errors", "scan", "compilation"}
+#: helpers every layer may use: errors, the masked scan, the compilation cache, the device
+#: placement of a run's particles, the package root
+BASE = {"jaxfsi", "errors", "scan", "compilation", "partition"}
 SOLVERS = {"fluid", "solid", "coupling", "reference"}
 TOP = {"diff", "cli", "cli_sweep", "runner", "runner_coupled", "runner_fluid", "sweep"}
 
@@ -29,6 +30,7 @@ ALLOWED = {
     "errors": set(),
     "scan": set(),
     "compilation": set(),
+    "partition": set(),
     "reference": set(),
     "solid": set(),
     "fluid": set(),

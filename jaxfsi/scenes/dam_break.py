@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..reference import martin_moyce
-from .params import Precision, checkpoint_param, param
+from .params import Precision, checkpoint_param, devices_param, param
 from .tank_2d import Fluid2DParams, TankParams, build_flow, fluid_group, n_steps, tank_group, validate_fluid
 
 NAME = "dam-break"
@@ -32,6 +32,7 @@ class DamBreakParams:
     t_end: float = param(0.3, "s", "physical time (T = 3 at 0.259 s for a = 0.146 m)")
     snapshots: int = param(20, "-", "number of particle snapshots written (frames of the GIF)")
     checkpoint_every: int = checkpoint_param()
+    devices: int = devices_param()
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
 
 

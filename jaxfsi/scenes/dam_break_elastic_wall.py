@@ -54,6 +54,7 @@ from .params import (
     SchemeKind,
     check_run_options,
     checkpoint_param,
+    devices_param,
     group,
     param,
     require_choice,
@@ -118,6 +119,7 @@ class DamBreakElasticWallParams:
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision")
     snapshots: int = param(40, "-", "number of field snapshots written over the run (frames of the GIF)")
     checkpoint_every: int = checkpoint_param()
+    devices: int = devices_param()
 
 
 # --- validation and time steps --------------------------------------------------------------

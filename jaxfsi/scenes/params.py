@@ -35,6 +35,16 @@ def checkpoint_param():
     )
 
 
+def devices_param():
+    """The ``devices`` field of a 2-D scene's parameters (:mod:`jaxfsi.partition`)."""
+    return param(
+        1,
+        "-",
+        "devices the particle axis is split over (0: all visible accelerators for runs of "
+        ">= 500k particles, else one)",
+    )
+
+
 def group(factory):
     """A nested parameter group."""
     return dataclasses.field(default_factory=factory, metadata={"group": True})

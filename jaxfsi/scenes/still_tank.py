@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .params import Precision, checkpoint_param, param
+from .params import Precision, checkpoint_param, devices_param, param
 from .tank_2d import (
     Fluid2DParams,
     TankParams,
@@ -43,6 +43,7 @@ class StillTankParams:
     t_end: float = param(1.0, "s", "physical time")
     snapshots: int = param(10, "-", "number of particle snapshots written")
     checkpoint_every: int = checkpoint_param()
+    devices: int = devices_param()
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
 
 

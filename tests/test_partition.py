@@ -1,0 +1,79 @@
+"""One run split over devices (jaxfsi/partition.py): on four forced host devices the dam
+break's particle axis is split over the mesh and the run equals the one-device run; a bad
+device count is a ValueError before anything is compiled."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from jaxfsi import partition
+
+#: partitioned against one device (float32), relative to each field's largest value
+TOL = 1e-5
+
+CHILD = textwrap.dedent(
+    """
+    import dataclasses, json, os
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    import jax
+    import numpy as np
+    from jaxfsi.runner import run_scene
+    from jaxfsi.scenes import dam_break as db
+    from jaxfsi.scenes.registry import get
+    from jaxfsi.simulate import simulate_flow
+    p = db.DamBreakParams(t_end=0.02, snapshots=0)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.02))
+    model, cfg, f0 = db.build(p)
+    steps, monitor = db.steps(p, model), get("dam-break").monitor(p)  # run_scene's monitor
+    one = simulate_flow(model, cfg, f0, steps, monitor=monitor, progress=False, devices=1)
+    four = simulate_flow(model, cfg, f0, steps, monitor=monitor, progress=False, devices=4)
+    diff = {}
+    for k in ("x", "v", "mass", "omega"):
+        a, b = np.asarray(getattr(one.state.fluid, k)), np.asarray(getattr(four.state.fluid, k))
+        diff[k] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
+    summary = run_scene("dam-break", dataclasses.replace(p, devices=4), None, progress=False, plots=False)
+    print("RESULT " + json.dumps({
+        "diff": diff,
+        "steps": steps,
+        "dtype": str(f0.x.dtype),
+        "lists": [str(s) for s in {four.state.lists.pairs.idx.sharding}],
+        "moved": float(np.max(np.abs(np.asarray(four.state.fluid.v)))),
+        "summary_devices": summary["devices"],
+        "summary_compiles": summary["backend_compiles"],
+    }))
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def four_devices():
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env, timeout=600)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert out.returncode == 0 and line, out.stderr[-3000:]
+    return json.loads(line[0][7:])
+
+
+def test_dam_break_on_four_devices_equals_one(four_devices):
+    """The dam break at dx = 2 cm (98 particles, float32), 20 ms: every field of the final
+    state within 1e-5 relative of the one-device run (measured: 0); the pair lists are split
+    along the particle axis; run_scene with ``devices = 4`` runs the same compiled programs."""
+    r = four_devices
+    assert r["dtype"] == "float32" and r["steps"] > 10 and r["moved"] > 0.05
+    assert max(r["diff"].values()) <= TOL, r["diff"]
+    assert len(r["lists"]) == 1 and "spec=P(None, 'particles')" in r["lists"][0]
+    assert r["summary_devices"] == 4 and r["summary_compiles"] == 0
+
+
+def test_device_counts_checked_before_compiling():
+    """0 is automatic (one device on the CPU, and below the size threshold); a count above the
+    visible devices or a negative one is a ValueError naming ``devices``."""
+    assert partition.resolve(0, 10 * partition.AUTO_MIN_PARTICLES) == 1  # the CPU: one device
+    assert partition.resolve(1, 10) == 1 and partition.particle_mesh(1) is None
+    for bad in (-1, 2, 1.5, True):
+        with pytest.raises(ValueError, match=r"devices must be"):
+            partition.resolve(bad, 100)
