@@ -208,7 +208,8 @@ class FluidRun:
             )
 
     def after_close(self, out: Path) -> None:
-        write_xdmf(out / "run.h5")  # ParaView: particles as a time series
+        if self.n_snap:  # snapshots = 0: no frames to describe
+            write_xdmf(out / "run.h5")  # ParaView: particles as a time series
 
     def figures(self, out: Path, result: FlowOutput) -> None:
         final = result.state.fluid

@@ -163,6 +163,16 @@ def test_run_is_reproducible_from_its_file(runs, tmp_path):
         np.testing.assert_allclose(b["snapshots/fluid/x"][-1], a["snapshots/fluid/x"][-1], rtol=1e-6)
 
 
+def test_a_run_without_snapshots_writes_its_series_and_no_xdmf(tmp_path):
+    """``snapshots = 0``: the run ends normally with its series, no /snapshots/ and no XDMF
+    (the coarse dam break of the CLI runs: the same compiled programs)."""
+    p = unflatten(dam_break.DamBreakParams, dict(s.split("=") for s in COARSE["dam-break"]))
+    s = run_scene(dam_break.NAME, dataclasses.replace(p, snapshots=0), tmp_path, progress=False, plots=False)
+    assert (tmp_path / "summary.json").is_file() and not list(tmp_path.glob("*.xdmf"))
+    with h5py.File(tmp_path / "run.h5", "r") as f:
+        assert "snapshots" not in f and f["series/t"].shape == (s["steps"] + 1,)
+
+
 @pytest.mark.parametrize("scene", ["still-tank", "dam-break"])
 @pytest.mark.parametrize(
     "setting, name",
