@@ -169,21 +169,21 @@ class CoupledProgram(ChunkProgram):
         self.mesh = partition.particle_mesh(devices)
 
     def _placed(self, state):
-        """``state`` on the program's device mesh (:mod:`jaxfsi.partition`; one device: as is)."""
+        """``state`` on the program's device mesh (:mod:`jaxfsi.partition`; one device: as is).
+        Done where a chunk starts, whatever the state came from (the start, the previous chunk,
+        a regrowth, a checkpoint), so that every call sees the same placement: one program."""
         if self.mesh is None or state.lists is None:
             return state
         return partition.place(state, self.mesh, self.fluid0.x.shape[0], state.lists.pairs.idx.shape[1])
 
     def start(self):
         self.aux, state, rec = _coupled_start(self.model, self.scheme, self.fluid0, self.solid0)
-        state = self._placed(state)
         rec0 = {k: v[None] for k, v in records_to_numpy(jax.device_get(rec)).items()}
         self.scale = energy_scale(rec0)
         return state, rec0
 
     def chunk(self, state, n, length):
-        new, rec = _coupled_chunk(self.model, self.scheme, self.aux, state, jnp.int32(n), length=length)
-        return self._placed(new), rec
+        return _coupled_chunk(self.model, self.scheme, self.aux, self._placed(state), jnp.int32(n), length=length)
 
     def flatten(self, records):
         return records_to_numpy(jax.device_get(records))
@@ -206,7 +206,7 @@ class CoupledProgram(ChunkProgram):
 
     def regrow(self, state, lists):
         self.grow(lists)
-        return self._placed(_coupled_rebuilt(self.model, self.scheme, state))
+        return _coupled_rebuilt(self.model, self.scheme, state)
 
     def host_values(self) -> dict:
         return {"scale": self.scale, "capacities": capacities(getattr(self.scheme, "search", None))}
@@ -216,7 +216,7 @@ class CoupledProgram(ChunkProgram):
         caps = host.get("capacities")
         if caps is not None and caps != capacities(self.scheme.search):
             self.scheme = dataclasses.replace(self.scheme, search=with_capacities(self.scheme.search, caps))
-            state = self._placed(_coupled_rebuilt(self.model, self.scheme, state))
+            state = _coupled_rebuilt(self.model, self.scheme, state)
         return state
 
 
@@ -300,20 +300,19 @@ class FlowProgram(ChunkProgram):
         self.mesh = partition.particle_mesh(devices)
 
     def _placed(self, state):
-        """``state`` on the program's device mesh (:mod:`jaxfsi.partition`; one device: as is)."""
+        """``state`` on the program's device mesh where a chunk starts (as
+        :meth:`CoupledProgram._placed`)."""
         return partition.place(state, self.mesh, self.fluid0.x.shape[0], state.lists.pairs.idx.shape[1])
 
     def start(self):
         state, rec = _flow_start(self.model, self.cfg, self.monitor, self.fluid0)
-        state = self._placed(state)
         rec0 = {k: v[None] for k, v in flow.flatten_record(rec).items()}
         self.e0 = float(rec0["kinetic"][0] + rec0["internal"][0] + rec0["potential"][0])
         self.scale = abs(self.e0) + 1e-30 + abs(float(rec0["potential"][0]))
         return state, rec0
 
     def chunk(self, state, n, length):
-        new, rec = _flow_chunk(self.model, self.cfg, self.monitor, state, jnp.int32(n), length=length)
-        return self._placed(new), rec
+        return _flow_chunk(self.model, self.cfg, self.monitor, self._placed(state), jnp.int32(n), length=length)
 
     def flatten(self, records):
         return flow.flatten_record(records)
@@ -338,7 +337,7 @@ class FlowProgram(ChunkProgram):
     def regrow(self, state, lists):
         self.grow(lists)
         fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-        return self._placed(eqx.tree_at(lambda s: s.lists, state, fresh))
+        return eqx.tree_at(lambda s: s.lists, state, fresh)
 
     def host_values(self) -> dict:
         return {"e0": self.e0, "scale": self.scale, "capacities": capacities(self.cfg)}
@@ -348,7 +347,7 @@ class FlowProgram(ChunkProgram):
         if host["capacities"] != capacities(self.cfg):
             self.cfg = with_capacities(self.cfg, host["capacities"])
             fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-            state = self._placed(eqx.tree_at(lambda s: s.lists, state, fresh))
+            state = eqx.tree_at(lambda s: s.lists, state, fresh)
         return state
 
 

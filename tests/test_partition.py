@@ -11,6 +11,8 @@ import textwrap
 import pytest
 
 from jaxfsi import partition
+from jaxfsi.scenes import dam_break_elastic_wall as dbw
+from jaxfsi.sweep import sweep
 
 #: partitioned against one device (float32), relative to each field's largest value
 TOL = 1e-5
@@ -21,6 +23,7 @@ CHILD = textwrap.dedent(
     os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
     import jax
     import numpy as np
+    from jaxfsi import partition
     from jaxfsi.runner import run_scene
     from jaxfsi.scenes import dam_break as db
     from jaxfsi.scenes.registry import get
@@ -36,11 +39,14 @@ CHILD = textwrap.dedent(
         a, b = np.asarray(getattr(one.state.fluid, k)), np.asarray(getattr(four.state.fluid, k))
         diff[k] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
     summary = run_scene("dam-break", dataclasses.replace(p, devices=4), None, progress=False, plots=False)
+    width = four.state.lists.pairs.idx.shape[1]
+    placed = partition.place(four.state, partition.particle_mesh(4), f0.x.shape[0], width)
     print("RESULT " + json.dumps({
         "diff": diff,
         "steps": steps,
         "dtype": str(f0.x.dtype),
-        "lists": [str(s) for s in {four.state.lists.pairs.idx.sharding}],
+        "ran_on": len(four.state.fluid.x.sharding.device_set),
+        "lists": str(placed.lists.pairs.idx.sharding),
         "moved": float(np.max(np.abs(np.asarray(four.state.fluid.v)))),
         "summary_devices": summary["devices"],
         "summary_compiles": summary["backend_compiles"],
@@ -61,11 +67,12 @@ def four_devices():
 def test_dam_break_on_four_devices_equals_one(four_devices):
     """The dam break at dx = 2 cm (98 particles, float32), 20 ms: every field of the final
     state within 1e-5 relative of the one-device run (measured: 0); the pair lists are split
-    along the particle axis; run_scene with ``devices = 4`` runs the same compiled programs."""
+    along the particle axis where a chunk starts; run_scene with ``devices = 4`` runs the same
+    compiled programs."""
     r = four_devices
     assert r["dtype"] == "float32" and r["steps"] > 10 and r["moved"] > 0.05
     assert max(r["diff"].values()) <= TOL, r["diff"]
-    assert len(r["lists"]) == 1 and "spec=P(None, 'particles')" in r["lists"][0]
+    assert r["ran_on"] == 4 and "spec=P(None, 'particles')" in r["lists"]
     assert r["summary_devices"] == 4 and r["summary_compiles"] == 0
 
 
@@ -77,3 +84,7 @@ def test_device_counts_checked_before_compiling():
     for bad in (-1, 2, 1.5, True):
         with pytest.raises(ValueError, match=r"devices must be"):
             partition.resolve(bad, 100)
+    # a sweep splits its batch, not a member's particles
+    wall = dbw.DamBreakElasticWallParams(devices=2)
+    with pytest.raises(ValueError, match=r"devices must be 1 in a sweep"):
+        sweep("dam-break-elastic-wall", wall, {"obstacle.E": [1e6, 2e6]})

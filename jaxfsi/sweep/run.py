@@ -129,6 +129,8 @@ def sweep(
     if sc.kind != "coupled":
         raise ValueError(f"scene must be a coupled scene for a sweep (got {scene!r}, a {sc.kind} scene)")
     params = sc.params() if params is None else params
+    if getattr(params, "devices", 1) != 1:
+        raise ValueError("devices must be 1 in a sweep (it splits the batch over devices: give devices to the sweep)")
     axes = axes_of(vary)
     for a in axes:
         check_variable(params, a.name)
