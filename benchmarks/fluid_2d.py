@@ -201,14 +201,17 @@ def _profile(model, cfg, state, build) -> dict:
     relation = facet_relation(f, fields)
     v0 = jax.numpy.zeros(facets.count, f.x.dtype)
     c = jax.jit(lambda s, fl, r: fr._correction(m, s, lists.pairs, fl, r))(f, fields, relation)
-    flux_pass = jax.jit(
-        lambda s, fl, c: fr._pair_flux(m, s, fl, lists.pairs, lambda v: fr._apply_correction(c, lists.facets, v, False))
-    )
+
+    def _flux(s, fl, c, r):
+        fix = lambda v: fr._apply_correction(c, lists.facets, v, False)  # noqa: E731
+        return fr._pair_flux(m, s, fl, lists.pairs, fix, fr._slope_fix(m, fl, r, fix))
+
+    flux_pass = jax.jit(_flux)
     return {
         "neighbour_build": t(build, state.fluid.x),
         "gradient_pass": t(gradient_pass, f),
         "facet_relation": t(facet_relation, f, fields),
-        "flux_pass": t(flux_pass, f, fields, c),
+        "flux_pass": t(flux_pass, f, fields, c, relation),
         "stage_rates_with_walls": t(
             jax.jit(lambda s, fl, r: fr.stage_rates(m, s, lists.pairs, fl, facets, r, v0, slice(0, 0))),
             f,

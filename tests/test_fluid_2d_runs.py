@@ -39,21 +39,23 @@ def test_list_reuse_and_reallocation_change_nothing():
 
 
 def test_still_tank_stays_hydrostatic_for_one_second():
-    """The scene as users run it (float32, dx = 1 cm, 1 s): pressure within 2 % of
+    """The scene as users run it (float32, dx = 1 cm, 1 s): pressure within 0.6 % of
     rho g (H - y) below the surface layer (99th percentile, and everywhere away from the
-    walls), max |v| < 1 % of sqrt(g H), no particle outside the tank.
-    Measured: p99 1.1 %, away from walls 0.4 %, max 2.4 % (bottom corners), |v| 0.56 %."""
+    walls; 0.8 % everywhere), max |v| < 0.2 % of sqrt(g H) at the end and < 0.6 % over the
+    run, no particle outside the tank. Measured: p99 0.36 %, away from walls 0.34 %, max
+    0.40 %, |v| 0.072 % (0.36 % at the start's transient). The seed's wall state and raw
+    slopes (docs/theory.md §1.11) gave p99 1.1 %, max 2.4 % (bottom corners), |v| 0.56 %."""
     p = still_tank.StillTankParams()
     model, cfg, f0 = still_tank.build(p)
     out = simulate_flow(model, cfg, f0, still_tank.steps(p, model), chunk=400, progress=False)
     assert out.state.fluid.x.dtype == jnp.float32
     res = still_tank.check(p, model, out.state.fluid)
-    assert res["pressure_error_p99"] < 0.02
-    assert res["pressure_error_max_away_from_walls"] < 0.02
-    assert res["pressure_error_max"] < 0.03
-    assert res["max_speed_over_sqrt_gH"] < 0.01
+    assert res["pressure_error_p99"] < 0.006
+    assert res["pressure_error_max_away_from_walls"] < 0.006
+    assert res["pressure_error_max"] < 0.008
+    assert res["max_speed_over_sqrt_gH"] < 0.002
     assert res["particles_outside"] == 0
-    assert np.max(out.records["max_speed"]) < 0.01 * np.sqrt(9.81 * p.depth)
+    assert np.max(out.records["max_speed"]) < 0.006 * np.sqrt(9.81 * p.depth)
 
 
 def test_still_tank_slides_along_walls_without_the_correction():

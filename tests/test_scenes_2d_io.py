@@ -78,7 +78,7 @@ def _check_xdmf(out):
             assert tuple(int(n) for n in d.get("Dimensions").split()) == f[path].shape
 
 
-def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
+def _check_common(out, rc, stdout, stderr, scene, precision, monitors, energy_falls=True):
     assert rc == 0, stderr
     assert "run.gif" in stdout
     for name in ("run.h5", "summary.json", "series.png", "energy.png", "frame.png", "run.gif"):
@@ -97,8 +97,11 @@ def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
     assert summary["neighbours"]["capacity"] > 0
     en = summary["energy"]
     assert en["final_relative_change"] == pytest.approx((en["final_J"] - en["initial_J"]) / abs(en["initial_J"]))
-    assert en["final_J"] < en["initial_J"]  # the Riemann fluxes dissipate (measured -4.0e-6, -2.3e-4)
-    assert en["max_relative_increase"] < 1e-6  # measured 0 for both scenes
+    if energy_falls:
+        assert en["final_J"] < en["initial_J"]  # the Riemann fluxes dissipate (measured -2.3e-4)
+    # the still tank's hydrostatic wall state does work (docs/theory.md §1.11): measured
+    # +6.5e-7 of the energy over its 6 steps (the seed's wall state: -4.0e-6); dam break 0
+    assert en["max_relative_increase"] < 1e-6
     attrs = _attrs(out / "run.h5")
     assert attrs["scene"] == scene and attrs["precision"] == precision and attrs["fluid.dx"] == 0.02
     assert attrs["steps"] == summary["steps"] and attrs["dt"] == summary["dt"]
@@ -127,10 +130,13 @@ def _check_common(out, rc, stdout, stderr, scene, precision, monitors):
 
 def test_cli_still_tank_float64(runs):
     out, rc, stdout, stderr = runs["still-tank"]
-    s = _check_common(out, rc, stdout, stderr, "still-tank", "float64", ("bottom_pressure", "surface_height"))
+    s = _check_common(
+        out, rc, stdout, stderr, "still-tank", "float64", ("bottom_pressure", "surface_height"), energy_falls=False
+    )
     assert s["errors"]["particles_outside"] == 0
-    assert s["errors"]["pressure_error_max_away_from_walls"] < 0.015  # measured 0.0066
-    assert s["errors"]["max_speed_over_sqrt_gH"] < 0.012  # measured 0.0050
+    assert s["errors"]["pressure_error_max_away_from_walls"] < 0.01  # measured 0.0052 (seed's wall state 0.0060)
+    assert s["errors"]["pressure_error_max"] < 0.012  # measured 0.0066 (seed's wall state 0.033)
+    assert s["errors"]["max_speed_over_sqrt_gH"] < 0.005  # measured 0.0026 (seed's wall state 0.0049)
 
 
 def test_cli_dam_break_float32(runs):

@@ -8,6 +8,7 @@ from .neighbours import Neighbours, stencil_1d, stencil_half_width
 from .rates import ParticleFields, Rates, advance, energy, facet_relation, momentum, particle_fields, stage_rates
 from .reconstruction import MUSCL, FirstOrder, Minmod, VanLeer
 from .state import FluidState, WallFacets, concat_facets
+from .wall_state import HydrostaticWallState, ParticleWallState
 from .walls import KernelWallWeight, LatticeWallWeight, WallRelation
 
 __all__ = [
@@ -17,11 +18,13 @@ __all__ = [
     "FirstOrder",
     "FluidState",
     "FluidWalls",
+    "HydrostaticWallState",
     "KernelWallWeight",
     "LatticeWallWeight",
     "LinearEOS",
     "Minmod",
     "Neighbours",
+    "ParticleWallState",
     "ParticleFields",
     "Rates",
     "StageCache",

@@ -83,12 +83,35 @@ class KernelRenormalisation(AbstractCorrection):
             raise ValueError(f"min_eigenvalue must be in (0, 1] (got {self.min_eigenvalue})")
 
     def matrix(self, b, wall_m):
-        if b.shape[-1] == 1:
-            return 1.0 / jnp.maximum(b, self.min_eigenvalue)
-        mu1, mu2, (p00, p01, p11), iso = _eigen_2x2(b[:, 0, 0], 0.5 * (b[:, 0, 1] + b[:, 1, 0]), b[:, 1, 1])
-        f1, f2 = 1.0 / jnp.maximum(mu1, self.min_eigenvalue), 1.0 / jnp.maximum(mu2, self.min_eigenvalue)
-        f2 = jnp.where(iso, f1, f2)
-        return _stack2(f1 * p00 + f2 * (1.0 - p00), (f1 - f2) * p01, f1 * p11 + f2 * (1.0 - p11))
+        return renormalisation(b, self.min_eigenvalue)
+
+
+class WallRowsRenormalisation(AbstractCorrection):
+    """``C_i = B_i^{-1}`` (eigenvalues floored at ``min_eigenvalue``) next to walls, the
+    identity away from them (for the MUSCL slopes: exact for linear fields next to walls,
+    the raw SPH gradients at a free surface away from them). The rates blend it in by how
+    much wall a particle sees (:func:`jaxfsi.fluid.rates.wall_presence`)."""
+
+    min_eigenvalue: float = 0.3
+    needs_tensor: ClassVar[bool] = True
+    everywhere: ClassVar[bool] = False
+
+    def __check_init__(self):
+        if not 0.0 < self.min_eigenvalue <= 1.0:
+            raise ValueError(f"min_eigenvalue must be in (0, 1] (got {self.min_eigenvalue})")
+
+    def matrix(self, b, wall_m):
+        return renormalisation(b, self.min_eigenvalue)
+
+
+def renormalisation(b: Array, min_eigenvalue) -> Array:
+    """``B_i^{-1}`` (M, d, d) of ``B_i`` (M, d, d) with the eigenvalues floored at ``min_eigenvalue``."""
+    if b.shape[-1] == 1:
+        return 1.0 / jnp.maximum(b, min_eigenvalue)
+    mu1, mu2, (p00, p01, p11), iso = _eigen_2x2(b[:, 0, 0], 0.5 * (b[:, 0, 1] + b[:, 1, 0]), b[:, 1, 1])
+    f1, f2 = 1.0 / jnp.maximum(mu1, min_eigenvalue), 1.0 / jnp.maximum(mu2, min_eigenvalue)
+    f2 = jnp.where(iso, f1, f2)
+    return _stack2(f1 * p00 + f2 * (1.0 - p00), (f1 - f2) * p01, f1 * p11 + f2 * (1.0 - p11))
 
 
 class WallTangentRenormalisation(AbstractCorrection):

@@ -36,6 +36,13 @@ class AbstractEOS(eqx.Module):
     def internal_energy(self, rho: Array) -> Array:
         """Specific internal energy (J/kg), zero at ``p = 0``."""
 
+    @abc.abstractmethod
+    def hydrostatic_pressure(self, g, depth: Array) -> Array:
+        """Pressure (Pa) at ``depth`` (m) below a free surface (``p = 0``) of this fluid at
+        rest under gravity ``g`` (m/s^2): the solution of ``dp/dz = rho(p) g``, i.e.
+        ``int_0^p dp'/rho(p') = g z`` (not ``rho0 g z``, which is off by about
+        ``g z/(2 c0^2)`` relative and sets a still fluid moving)."""
+
 
 class LinearEOS(AbstractEOS):
     """``p = p_ref + c0^2 (rho - rho0)``: constant sound speed (exact-solution comparisons).
@@ -60,6 +67,10 @@ class LinearEOS(AbstractEOS):
         x = (rho - rho_star) / rho  # = 1 - rho*/rho
         return self.c0**2 * (-jnp.log1p(-x) - x)
 
+    def hydrostatic_pressure(self, g, depth):
+        rho_star = self.rho0 - self.p_ref / self.c0**2
+        return self.c0**2 * rho_star * jnp.expm1(g * depth / self.c0**2)
+
 
 class TaitEOS(AbstractEOS):
     """Tait: ``p = B [(rho/rho0)^gamma - 1]``, ``B = rho0 c0^2/gamma``, ``c = c0 (rho/rho0)^((gamma-1)/2)``."""
@@ -83,3 +94,8 @@ class TaitEOS(AbstractEOS):
         return b / (self.rho0 * (self.gamma - 1.0)) * ((rho / self.rho0) ** (self.gamma - 1.0) - 1.0) + b * (
             1.0 / rho - 1.0 / self.rho0
         )
+
+    def hydrostatic_pressure(self, g, depth):
+        # int_0^p dp'/rho = (B/rho0) gamma/(gamma-1) [(1 + p/B)^((gamma-1)/gamma) - 1] = g z
+        b, k = self._b(), (self.gamma - 1.0) / self.gamma
+        return b * ((1.0 + k * self.rho0 * g * depth / b) ** (1.0 / k) - 1.0)

@@ -32,9 +32,9 @@ def lattice_block(lower, upper, dx: float) -> np.ndarray:
 
 def hydrostatic_state(x: np.ndarray, dx: float, eos: AbstractEOS, g: float, y_surface: float, dtype) -> FluidState:
     """Particles at rest at ``x`` (N, 2), each of volume ``dx^2``, with the hydrostatic
-    pressure ``p = rho0 g (y_surface - y)`` (Pa; ``g`` > 0 in m/s^2, gravity along -y) and
-    the density the EOS gives for it."""
-    p = float(eos.rho0) * g * (y_surface - x[:, 1])
+    pressure of the EOS below ``y_surface`` (Pa; ``g`` > 0 in m/s^2, gravity along -y;
+    :meth:`~jaxfsi.fluid.eos.AbstractEOS.hydrostatic_pressure`) and its density."""
+    p = eos.hydrostatic_pressure(g, jnp.asarray(y_surface - np.asarray(x)[:, 1]))
     rho = np.asarray(eos.density(jnp.asarray(p)), np.float64)  # float32 unless x64 is on
     omega = np.full(x.shape[0], dx * dx)
     return FluidState(

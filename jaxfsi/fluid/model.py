@@ -11,6 +11,7 @@ from .correction import AbstractCorrection, NoCorrection
 from .eos import AbstractEOS
 from .kernel import WendlandC2
 from .reconstruction import MUSCL, AbstractReconstruction
+from .wall_state import AbstractWallState, ParticleWallState
 from .walls import AbstractWallWeight, LatticeWallWeight
 
 
@@ -28,6 +29,9 @@ class SPHALE(eqx.Module):
         mass_flux: keep the Riemann solver's mass flux ``rho_E (u_E - u_bar)`` (default True).
         correction: :class:`NoCorrection` (default, conservative) or
             :class:`KernelRenormalisation` (exact hydrostatics next to walls, 2-D scenes).
+        wall_state: the particle's left state in the wall Riemann problem:
+            :class:`ParticleWallState` (default, the seed's ``p_i``) or
+            :class:`HydrostaticWallState` (2-D scenes: a still fluid rests on the walls).
     """
 
     eos: AbstractEOS
@@ -39,6 +43,7 @@ class SPHALE(eqx.Module):
     wall_weight: AbstractWallWeight = LatticeWallWeight()
     mass_flux: bool = eqx.field(static=True, default=True)
     correction: AbstractCorrection = NoCorrection()
+    wall_state: AbstractWallState = ParticleWallState()
 
     @property
     def dim(self) -> int:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax import Array
 
 from . import correction
@@ -91,7 +92,13 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     n, d = state.x.shape
     xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
 
-    tensor = model.correction.needs_tensor and model.correction.everywhere  # else on the wall rows only
+    # B_i everywhere: for a correction acting everywhere, renormalised slopes or the
+    # hydrostatic wall state (else on the wall rows only)
+    tensor = (
+        (model.correction.needs_tensor and model.correction.everywhere)
+        or model.reconstruction.slope_correction().needs_tensor
+        or model.wall_state.needs_tensor
+    )
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
     def body(s, acc):
@@ -138,7 +145,29 @@ def facet_relation(
         slots = dense_slots(state.x.shape[0], facets.count)
     geom = slot_geometry(state.x, facets, slots)
     w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit))
-    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
+    q = None
+    if model.wall_state.needs_tensor:
+        b = slots.take(fields.tensor)
+        q = model.wall_state.offset(b, _rows_correction(model, b, geom, w), slots.take(fields.grad_p), geom, w)
+    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q)
+
+
+def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:
+    """The near-wall correction ``C_i`` (R, d, d) of the wall rows from their ``B_i`` (R, d, d)
+    and the tensor of the walls they see, ``sum_k s_k w_ik n_k n_k^T`` (None: identity).
+
+    With the hydrostatic wall state the tensor is that of the wall weights ``w_ik`` (a
+    facet whose weight the clamp zeroes carries nothing, so the correction must cover its
+    tangent); else that of the kernel, ``M_i = sum_k s_k W_ik n_k n_k^T``."""
+    if not model.correction.needs_tensor:
+        return None
+    d = len(geom.n)
+    if model.wall_state.needs_tensor:
+        sw = geom.s * w
+    else:
+        sw = geom.s * jnp.where(geom.mask, model.kernel.w(geom.r, model.h), 0.0)
+    wall_m = jnp.stack([jnp.stack([slot_sum(sw * geom.n[a] * geom.n[e]) for e in range(d)], -1) for a in range(d)], -2)
+    return model.correction.matrix(b, wall_m)
 
 
 def _tensor(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array) -> Array:
@@ -171,13 +200,13 @@ def _correction(
         return None
     if model.correction.everywhere:
         return model.correction.matrix(fields.tensor, None)
-    g = relation.geom
-    d = len(g.n)
-    sw = g.s * jnp.where(g.mask, model.kernel.w(g.r, model.h), 0.0)
-    wall_m = jnp.stack([jnp.stack([slot_sum(sw * g.n[a] * g.n[b]) for b in range(d)], -1) for a in range(d)], -2)
     slots = relation.slots
-    rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
-    return model.correction.matrix(_tensor(model, state, nbr, rows), wall_m)
+    if fields.tensor is not None:  # B_i of every particle is there already
+        b = slots.take(fields.tensor)
+    else:
+        rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
+        b = _tensor(model, state, nbr, rows)
+    return _rows_correction(model, b, relation.geom, relation.w)
 
 
 def _apply_correction(c: Array | None, slots: FacetSlots, v: Array, full: bool) -> Array:
@@ -191,7 +220,7 @@ def _apply_correction(c: Array | None, slots: FacetSlots, v: Array, full: bool) 
     return v + slots.put(correction.apply(c, vr) - vr, v.shape[0])
 
 
-def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, fix):
+def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Neighbours, fix, fix_slope):
     """Interior fluxes: the mass and momentum rates (N,), (N, d).
 
     MUSCL reconstructs ``p`` and ``v`` at the pair midpoint; the acoustic solver uses the
@@ -205,9 +234,9 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     rho, p, z = fields.rho, fields.p, fields.z
     q = rho / z  # 1/c per particle: the pair's linearised EOS needs no division
     grad_p, grad_v = fields.grad_p, fields.grad_v
-    # corrected gradients for the reconstruction (``fix``: v -> C v, jaxfsi/fluid/correction.py)
-    grad_p = fix(grad_p)
-    grad_v = jnp.stack([fix(grad_v[:, a, :]) for a in range(d)], axis=1)
+    # corrected gradients for the reconstruction (``fix_slope``, see :func:`_slope_fix`)
+    grad_p = fix_slope(grad_p)
+    grad_v = jnp.stack([fix_slope(grad_v[:, a, :]) for a in range(d)], axis=1)
     gp = _columns(grad_p)
     gv = [[grad_v[:, a, b] for b in range(d)] for a in range(d)]
 
@@ -254,6 +283,47 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     return dmass, dmv - (2.0 * omega * p)[:, None] * fields.deficit
 
 
+#: distance from a flat wall (in h) from which on a particle sees a whole wall (presence 1)
+PRESENCE_DISTANCE = 1.5
+
+
+def wall_presence(model: SPHALE, geom) -> Array:
+    """How much of a wall a wall row sees, in [0, 1] (R,): ``sum_k s_k W_ik`` over its
+    slots divided by its value at ``PRESENCE_DISTANCE h`` from a flat wall (1 nearer,
+    -> 0 smoothly as the walls leave the support ``2h``; facets beyond ``2h``, which a
+    Verlet skin lists, weigh nothing, so the lists' make-up changes nothing)."""
+    sigma = slot_sum(geom.s * jnp.where(geom.mask, model.kernel.w(geom.r, model.h), 0.0))
+    return jnp.minimum(sigma * model.h / _flat_wall_sum(model.kernel, PRESENCE_DISTANCE), 1.0)
+
+
+def _flat_wall_sum(kernel, y: float) -> float:
+    """``h sum_k s_k W_ik`` of a particle at distance ``y h`` from an infinite flat wall
+    (``h int W(h sqrt(y^2 + t^2), h) dt``, independent of ``h`` in 2-D; 1-D: ``h W(y h, h)``)."""
+    with jax.ensure_compile_time_eval():  # a constant of the kernel, also inside a trace
+        if kernel.dim == 1:
+            return float(kernel.w(jnp.asarray(y), 1.0))
+        t = np.linspace(-np.sqrt(4.0 - y * y), np.sqrt(4.0 - y * y), 2001)  # the support: y^2 + t^2 <= 4
+        return float(np.trapezoid(np.asarray(kernel.w(jnp.asarray(np.sqrt(y * y + t * t)), 1.0)), t))
+
+
+def _slope_fix(model: SPHALE, fields: ParticleFields, relation: WallRelation, fix):
+    """``v -> C v`` for the gradients behind the MUSCL slopes: the reconstruction's own
+    renormalisation if it has one (``B_i^-1`` everywhere, or on the wall rows blended in
+    by :func:`wall_presence`: ``I + a (B_i^-1 - I)``), else the momentum's near-wall
+    correction ``fix``."""
+    slope = model.reconstruction.slope_correction()
+    if not slope.needs_tensor:
+        return fix
+    if slope.everywhere:
+        c_all = slope.matrix(fields.tensor, None)
+        return lambda v: correction.apply(c_all, v)
+    slots = relation.slots
+    a = wall_presence(model, relation.geom)[:, None, None]
+    eye = jnp.eye(fields.tensor.shape[-1], dtype=fields.tensor.dtype)
+    c_rows = eye + a * (slope.matrix(slots.take(fields.tensor), None) - eye)
+    return lambda v: _apply_correction(c_rows, slots, v, False)
+
+
 def stage_rates(
     model: SPHALE,
     state: FluidState,
@@ -274,12 +344,14 @@ def stage_rates(
     w, geom, slots = relation.w, relation.geom, relation.slots
     c = _correction(model, state, nbr, fields, relation)
     full = model.correction.everywhere
-    dmass, dmv = _pair_flux(model, state, fields, nbr, lambda v: _apply_correction(c, slots, v, full))
+    fix = lambda v: _apply_correction(c, slots, v, full)  # noqa: E731
+    dmass, dmv = _pair_flux(model, state, fields, nbr, fix, _slope_fix(model, fields, relation, fix))
     # wall terms on the wall rows (S_w, R), spread back to the particles
     omega_r, p_r, z_r = slots.take(state.omega), slots.take(fields.p), slots.take(fields.z)
     u_n = normal_velocity(slots.take(state.v), geom)
     v_slot = slots.gather(v_fb)
-    p_e = wall_pressure(p_r[None, :], z_r[None, :], u_n, v_slot)
+    left = p_r[None, :] if relation.q is None else p_r[None, :] + relation.q  # jaxfsi/fluid/wall_state.py
+    p_e = wall_pressure(left, z_r[None, :], u_n, v_slot)
     sw = 2.0 * w * geom.s
     div_v = sum(fields.grad_v[:, a, a] for a in range(d))
     wall_div = slots.put(slot_sum(sw * (v_slot - u_n)), n)

@@ -13,6 +13,8 @@ from typing import ClassVar
 import equinox as eqx
 import jax.numpy as jnp
 
+from .correction import AbstractCorrection, NoCorrection
+
 
 class AbstractLimiter(eqx.Module):
     @abc.abstractmethod
@@ -39,6 +41,10 @@ class VanLeer(AbstractLimiter):
 class AbstractReconstruction(eqx.Module):
     needs_gradients: eqx.AbstractClassVar[bool]
 
+    def slope_correction(self) -> AbstractCorrection:
+        """The correction applied to the SPH gradients that give the slopes."""
+        return NoCorrection()
+
     @abc.abstractmethod
     def faces(self, phi_i, slope_i, phi_j, slope_j):
         """Left and right face values ``(phi_L, phi_R)`` at the pair midpoint."""
@@ -54,10 +60,23 @@ class FirstOrder(AbstractReconstruction):
 
 
 class MUSCL(AbstractReconstruction):
-    """Piecewise linear from SPH gradients, limited against the pair difference."""
+    """Piecewise linear from SPH gradients, limited against the pair difference.
+
+    ``gradient_correction`` acts on the gradients that give the slopes. With
+    :class:`~jaxfsi.fluid.correction.NoCorrection` they are the raw SPH gradients, truncated
+    to about half next to a wall or a free surface, so a hydrostatic pressure gives faces
+    with ``p_L != p_R`` there and the Riemann mass flux drains the bottom row into the rows
+    above (docs/theory.md §1.11). :class:`~jaxfsi.fluid.correction.KernelRenormalisation`
+    (``B_i^{-1}``, eigenvalues floored) makes the slopes exact for linear fields;
+    :class:`~jaxfsi.fluid.correction.WallRowsRenormalisation` does so on the wall rows only.
+    """
 
     limiter: AbstractLimiter = Minmod()
+    gradient_correction: AbstractCorrection = NoCorrection()
     needs_gradients: ClassVar[bool] = True
+
+    def slope_correction(self) -> AbstractCorrection:
+        return self.gradient_correction
 
     def faces(self, phi_i, slope_i, phi_j, slope_j):
         delta = phi_j - phi_i

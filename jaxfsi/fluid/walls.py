@@ -152,7 +152,7 @@ class KernelWallWeight(AbstractWallWeight):
         return jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)
 
 
-def _filtered_solve(m: list[list[Array]], rhs: list[Array]) -> list[Array]:
+def filtered_solve(m: list[list[Array]], rhs: list[Array], tolerance: float = RANK_TOLERANCE) -> list[Array]:
     """``M^+ rhs`` for symmetric positive semi-definite ``M`` (d x d, d = 1 or 2, entries
     (N,)): exact inverse on the leading eigen-direction, and ``mu/(mu^2 + (tol mu_1)^2)``
     on the second (smooth pseudo-inverse: 1/mu where well conditioned, 0 where absent)."""
@@ -164,7 +164,7 @@ def _filtered_solve(m: list[list[Array]], rhs: list[Array]) -> list[Array]:
     rad2 = dif * dif + b * b
     rad = jnp.sqrt(jnp.where(rad2 > 0.0, rad2, 1.0)) * (rad2 > 0.0)
     mu1, mu2 = mean + rad, jnp.maximum(mean - rad, 0.0)
-    tol = RANK_TOLERANCE * mu1
+    tol = tolerance * mu1
     safe1 = jnp.where(mu1 > 0.0, mu1, 1.0)
     f1 = jnp.where(mu1 > 0.0, 1.0 / safe1, 0.0)
     f1 = jnp.where(jnp.isfinite(f1), f1, 0.0)  # mu1 denormal: 1/mu1 overflows
@@ -193,7 +193,7 @@ class LatticeWallWeight(AbstractWallWeight):
         wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
         sw = geom.s * wk
         m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
-        lam = _filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
+        lam = filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
         return wk * jnp.maximum(ln, 0.0)
 
@@ -206,6 +206,7 @@ class WallRelation(eqx.Module):
     geom: SlotGeometry
     K: Array  # (K,) Pa s/m
     g: Array  # (K,) Pa
+    q: Array | None = None  # (S_w, R) Pa added to the particles' left states (jaxfsi/fluid/wall_state.py)
 
     def pressure(self, v_fb: Array) -> Array:
         """Facet pressure (Pa) for facet normal velocities ``v_fb`` (m/s), shape (K,)."""
@@ -224,14 +225,24 @@ def normal_velocity(v: Array, geom: SlotGeometry) -> Array:
 
 
 def wall_relation(
-    w: Array, geom: SlotGeometry, slots: FacetSlots, omega: Array, p: Array, z: Array, v: Array, n_facets: int
+    w: Array,
+    geom: SlotGeometry,
+    slots: FacetSlots,
+    omega: Array,
+    p: Array,
+    z: Array,
+    v: Array,
+    n_facets: int,
+    q: Array | None = None,
 ) -> WallRelation:
     """Assemble ``K_fc`` and ``g_f`` (seed eq. 3) from the particle fields.
 
-    Shapes: ``w`` (S_w, R), ``omega, p, z`` (N,), ``v`` (N, d) (taken at the wall rows).
+    Shapes: ``w`` (S_w, R), ``omega, p, z`` (N,), ``v`` (N, d) (taken at the wall rows);
+    ``q`` (S_w, R), Pa: an offset of each slot's left-state pressure (None: none).
     """
     omega, p, z, v = slots.take(omega), slots.take(p), slots.take(z), slots.take(v)
     two_w = 2.0 * omega[None, :] * w
     k_fc = slots.facet_sum(two_w * z[None, :], n_facets)
-    g_f = slots.facet_sum(two_w * (p[None, :] + z[None, :] * normal_velocity(v, geom)), n_facets)
-    return WallRelation(w=w, slots=slots, geom=geom, K=k_fc, g=g_f)
+    left = p[None, :] if q is None else p[None, :] + q
+    g_f = slots.facet_sum(two_w * (left + z[None, :] * normal_velocity(v, geom)), n_facets)
+    return WallRelation(w=w, slots=slots, geom=geom, K=k_fc, g=g_f, q=q)

@@ -40,8 +40,7 @@ def devices_param():
     return param(
         1,
         "-",
-        "devices the particle axis is split over (0: all visible accelerators for runs of "
-        ">= 500k particles, else one)",
+        "devices the particle axis is split over (0: all visible accelerators for runs of >= 500k particles, else one)",
     )
 
 

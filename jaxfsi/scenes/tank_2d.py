@@ -23,6 +23,7 @@ from ..fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, 
 from ..fluid.kernel import WendlandC2, lattice_beta
 from ..fluid.model import SPHALE
 from ..fluid.reconstruction import MUSCL, FirstOrder
+from ..fluid.wall_state import HydrostaticWallState, ParticleWallState
 from .params import Precision, dtype_of, group, param, require_positive
 
 #: largest allowed CFL number of the fluid step, in units of h/(c0 + v_max) (docs/theory.md §1.6)
@@ -40,6 +41,21 @@ class CorrectionKind(enum.Enum):
     FULL = "full"
 
 
+class SlopeKind(enum.Enum):
+    """The gradients behind the MUSCL slopes (docs/theory.md §1.11)."""
+
+    RENORMALISED = "renormalised"  # B_i^-1 grad: exact for linear fields next to walls and surfaces
+    WALL_ROWS = "wall-rows"  # B_i^-1 grad on the wall rows only (raw at a free surface away from walls)
+    RAW = "raw"  # the SPH gradients (with the near-wall correction), truncated next to walls
+
+
+class WallStateKind(enum.Enum):
+    """The particle's left state in the wall Riemann problem (jaxfsi/fluid/wall_state.py)."""
+
+    HYDROSTATIC = "hydrostatic"  # the walls carry what the truncated pair forces miss
+    PARTICLE = "particle"  # the seed's p_i
+
+
 @dataclasses.dataclass(frozen=True)
 class Fluid2DParams:
     dx: float = param(0.005, "m", "lattice spacing (particle size)")
@@ -52,6 +68,9 @@ class Fluid2DParams:
     reconstruction: Reconstruction2D = param(Reconstruction2D.MUSCL, "-", "face reconstruction")
     correction: CorrectionKind = param(CorrectionKind.WALL_TANGENT, "-", "kernel-gradient correction near walls")
     min_eigenvalue: float = param(0.7, "-", "floor on the kernel tensor in the correction")
+    slopes: SlopeKind = param(SlopeKind.WALL_ROWS, "-", "gradients behind the MUSCL slopes")
+    wall_state: WallStateKind = param(WallStateKind.HYDROSTATIC, "-", "left state of the wall Riemann problem")
+    gradient_floor: float = param(0.3, "-", "floor on the kernel tensor where slopes and wall states renormalise")
     skin: float = param(0.3, "-", "Verlet skin / h (0 rebuilds the neighbour list every step)")
 
 
@@ -74,6 +93,8 @@ def validate_fluid_params(f: Fluid2DParams, skin_may_be_zero: bool = True) -> No
         raise ValueError(f"fluid.cfl must be <= {FLUID_CFL_LIMIT} (the stability limit; got {f.cfl})")
     if not 0.0 < f.min_eigenvalue <= 1.0:
         raise ValueError(f"fluid.min_eigenvalue must be in (0, 1] (got {f.min_eigenvalue})")
+    if not 0.0 < f.gradient_floor <= 1.0:
+        raise ValueError(f"fluid.gradient_floor must be in (0, 1] (got {f.gradient_floor})")
     if f.gamma < 1.0:
         raise ValueError(f"fluid.gamma must be >= 1 (got {f.gamma})")
 
@@ -93,23 +114,41 @@ def time_step(f: Fluid2DParams, v_max: float) -> float:
     return f.cfl * f.h_factor * f.dx / (f.c0 + v_max)
 
 
-def fluid_model(f: Fluid2DParams, dtype) -> SPHALE:
-    """The 2-D SPH-ALE water of ``f``: Tait EOS, Wendland C2, gravity along -y, the chosen
-    reconstruction and near-wall correction."""
-    kernel = WendlandC2(2)
+def near_wall_options(f: Fluid2DParams) -> dict:
+    """The numerical options of ``f`` that act next to walls and free surfaces, as
+    :class:`~jaxfsi.fluid.model.SPHALE` fields: ``reconstruction``, ``correction``,
+    ``wall_state`` (docs/theory.md §1.8, §1.11)."""
     corr = {
         CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
         CorrectionKind.NONE: fc.NoCorrection(),
         CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
     }[f.correction]
+    if f.reconstruction is Reconstruction2D.FIRST_ORDER:
+        rec = FirstOrder()
+    elif f.slopes is SlopeKind.RENORMALISED:
+        rec = MUSCL(gradient_correction=fc.KernelRenormalisation(min_eigenvalue=f.gradient_floor))
+    elif f.slopes is SlopeKind.WALL_ROWS:
+        rec = MUSCL(gradient_correction=fc.WallRowsRenormalisation(min_eigenvalue=f.gradient_floor))
+    else:
+        rec = MUSCL()
+    if f.wall_state is WallStateKind.HYDROSTATIC:
+        state = HydrostaticWallState(min_eigenvalue=f.gradient_floor)
+    else:
+        state = ParticleWallState()
+    return {"reconstruction": rec, "correction": corr, "wall_state": state}
+
+
+def fluid_model(f: Fluid2DParams, dtype) -> SPHALE:
+    """The 2-D SPH-ALE water of ``f``: Tait EOS, Wendland C2, gravity along -y, and the
+    options of :func:`near_wall_options`."""
+    kernel = WendlandC2(2)
     return SPHALE(
         eos=TaitEOS(rho0=jnp.asarray(f.rho0, dtype), c0=jnp.asarray(f.c0, dtype), gamma=jnp.asarray(f.gamma, dtype)),
         kernel=kernel,
         h=jnp.asarray(f.h_factor * f.dx, dtype),
         beta=jnp.asarray(lattice_beta(kernel, f.h_factor), dtype),
         gravity=jnp.asarray([0.0, -f.g], dtype),
-        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
-        correction=corr,
+        **near_wall_options(f),
     )
 
 
@@ -194,12 +233,15 @@ __all__ = [
     "CorrectionKind",
     "Fluid2DParams",
     "Reconstruction2D",
+    "SlopeKind",
+    "WallStateKind",
     "TankParams",
     "build_flow",
     "dtype_of",
     "fluid_group",
     "fluid_model",
     "lattice_capacity",
+    "near_wall_options",
     "n_steps",
     "pressure_field",
     "tank_group",

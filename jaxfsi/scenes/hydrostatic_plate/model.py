@@ -16,17 +16,15 @@ from ... import fluid as fl
 from ... import solid as so
 from ...coupling import CoupledModel, InterfaceMap
 from ...fluid import cells
-from ...fluid import correction as fc
 from ...fluid.boundary import FluidWalls
 from ...fluid.eos import TaitEOS
 from ...fluid.geometry import lattice_block, polyline_facets
 from ...fluid.kernel import WendlandC2, lattice_beta
 from ...fluid.model import SPHALE
-from ...fluid.reconstruction import MUSCL, FirstOrder
 from ...fluid.state import FluidState, WallFacets, concat_facets
 from ...fluid.walls import FacetSlots
 from ...io.mesh import solid_snapshot
-from ..tank_2d import CorrectionKind, Reconstruction2D
+from ..tank_2d import near_wall_options
 from .params import FluidParams, HydrostaticPlateParams
 from .plate import plate_mesh, solid_model
 from .steps import dtype_of
@@ -160,19 +158,13 @@ def assemble(p: HydrostaticPlateParams):
     f = p.fluid
     st = structure(p)
     kernel = WendlandC2(2)
-    corr = {
-        CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
-        CorrectionKind.NONE: fc.NoCorrection(),
-        CorrectionKind.FULL: fc.KernelRenormalisation(min_eigenvalue=f.min_eigenvalue),
-    }[f.correction]
     fluid_model = SPHALE(
         eos=TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=jnp.asarray(f.gamma, dt)),
         kernel=kernel,
         h=jnp.asarray(f.h_factor * f.dx, dt),
         beta=jnp.asarray(st.beta, dt),
         gravity=jnp.asarray([0.0, -f.g], dt),
-        reconstruction=MUSCL() if f.reconstruction is Reconstruction2D.MUSCL else FirstOrder(),
-        correction=corr,
+        **near_wall_options(f),
     )
     fluid0 = _hydrostatic(st.x, f, fluid_model.eos, dt)
     _, solid = solid_model(p, dt)
@@ -193,8 +185,10 @@ def assemble(p: HydrostaticPlateParams):
 
 def _hydrostatic(x: np.ndarray, f: FluidParams, eos: TaitEOS, dtype) -> FluidState:
     """Particles at rest at ``x`` (N, 2) m, volume ``dx^2`` each, pressure ``p = rho0 g (H - y)``
-    and the EOS's density for it (:func:`jaxfsi.fluid.geometry.hydrostatic_state`, written
-    with ``jnp`` so that ``rho0`` and ``c0`` may be tracers)."""
+    and the EOS's density for it (written with ``jnp`` so that ``rho0`` and ``c0`` may be
+    tracers). Not the compressible profile of the tank scenes
+    (:meth:`~jaxfsi.fluid.eos.AbstractEOS.hydrostatic_pressure`): this scene's validated
+    figures (the time mean and ringing of the deflection) were measured from this state."""
     depth_below = jnp.asarray(f.depth - x[:, 1], dtype)
     p = eos.rho0 * f.g * depth_below
     omega = jnp.full(x.shape[0], f.dx * f.dx, dtype)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 from ..params import Precision, SchemeKind, checkpoint_param, group, param
-from ..tank_2d import Fluid2DParams
+from ..tank_2d import Fluid2DParams, SlopeKind, WallStateKind
 
 #: the coupling schemes of this scene (solid finer or same-step)
 SCHEMES = (SchemeKind.SAME_STEP, SchemeKind.MGC, SchemeKind.GC)
@@ -26,6 +26,10 @@ class FluidParams(Fluid2DParams):
     )
     skin: float = param(0.3, "-", "skin of the fixed neighbour lists / h (must exceed twice the motion)")
     depth: float = param(2.0, "m", "water depth H")
+    # the seed's wall state and raw slopes: the deflection's validated time mean and ringing
+    # were measured with them (the hydrostatic wall state moves the 20 ms mean by -1.3e-3)
+    slopes: SlopeKind = param(SlopeKind.RAW, "-", "gradients behind the MUSCL slopes")
+    wall_state: WallStateKind = param(WallStateKind.PARTICLE, "-", "left state of the wall Riemann problem")
 
 
 @dataclasses.dataclass(frozen=True)
