@@ -71,7 +71,8 @@ def test_still_tank_slides_along_walls_without_the_correction():
 
 def test_dam_break_front_against_martin_moyce():
     """Surge front within 10 % of Martin & Moyce (1952) for T <= 3 (dx = 1 cm, float32).
-    Measured: 3.7 % at dx = 1 cm, 9.4 % at 5 mm (the front runs faster as dx falls)."""
+    Measured: 2.8 % at dx = 1 cm, 11.6 % at 5 mm (the front runs faster as dx falls; the
+    seed's wall state and raw slopes: 3.7 % and 9.4 %, docs/theory.md §1.11)."""
     p = dam_break.DamBreakParams(t_end=0.26)
     p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.01))
     model, cfg, f0 = dam_break.build(p)
