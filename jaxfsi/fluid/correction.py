@@ -69,14 +69,12 @@ def _stack2(m00, m01, m11):
     return jnp.stack([jnp.stack([m00, m01], -1), jnp.stack([m01, m11], -1)], -2)
 
 
-class KernelRenormalisation(AbstractCorrection):
-    """``C_i = B_i^{-1}`` in every direction, eigenvalues of ``B_i`` clipped below at
-    ``min_eigenvalue`` (walls *and* free surface; kept for comparison: it also shifts the
-    free surface's pressure by about ``rho g dx/2`` and lets the fluid hang on side walls)."""
+class _FlooredInverse(AbstractCorrection):
+    """``C_i = B_i^{-1}`` with the eigenvalues of ``B_i`` clipped below at ``min_eigenvalue``
+    (where it acts: the concrete class's ``everywhere``)."""
 
     min_eigenvalue: float = 0.3
     needs_tensor: ClassVar[bool] = True
-    everywhere: ClassVar[bool] = True
 
     def __check_init__(self):
         if not 0.0 < self.min_eigenvalue <= 1.0:
@@ -86,22 +84,21 @@ class KernelRenormalisation(AbstractCorrection):
         return renormalisation(b, self.min_eigenvalue)
 
 
-class WallRowsRenormalisation(AbstractCorrection):
+class KernelRenormalisation(_FlooredInverse):
+    """``C_i = B_i^{-1}`` in every direction, eigenvalues of ``B_i`` clipped below at
+    ``min_eigenvalue`` (walls *and* free surface; kept for comparison: it also shifts the
+    free surface's pressure by about ``rho g dx/2`` and lets the fluid hang on side walls)."""
+
+    everywhere: ClassVar[bool] = True
+
+
+class WallRowsRenormalisation(_FlooredInverse):
     """``C_i = B_i^{-1}`` (eigenvalues floored at ``min_eigenvalue``) next to walls, the
     identity away from them (for the MUSCL slopes: exact for linear fields next to walls,
     the raw SPH gradients at a free surface away from them). The rates blend it in by how
     much wall a particle sees (:func:`jaxfsi.fluid.rates.wall_presence`)."""
 
-    min_eigenvalue: float = 0.3
-    needs_tensor: ClassVar[bool] = True
     everywhere: ClassVar[bool] = False
-
-    def __check_init__(self):
-        if not 0.0 < self.min_eigenvalue <= 1.0:
-            raise ValueError(f"min_eigenvalue must be in (0, 1] (got {self.min_eigenvalue})")
-
-    def matrix(self, b, wall_m):
-        return renormalisation(b, self.min_eigenvalue)
 
 
 def renormalisation(b: Array, min_eigenvalue) -> Array:
