@@ -18,11 +18,10 @@ import pytest
 from jaxfsi.runner import energy_series
 from jaxfsi.scenes import dam_break_elastic_wall as dbw
 from jaxfsi.scenes.params import Precision
-from jaxfsi.scenes.tank_2d import Fluid2DParams
 from jaxfsi.simulate import simulate
 
 COARSE = dbw.DamBreakElasticWallParams(
-    fluid=Fluid2DParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.03, snapshots=0
+    fluid=dbw.WallFluidParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.03, snapshots=0
 )
 
 

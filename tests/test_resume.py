@@ -31,7 +31,6 @@ from jaxfsi.scenes import dam_break_elastic_wall as dbw
 from jaxfsi.scenes import registry, still_tank
 from jaxfsi.scenes import shock_1d as sc
 from jaxfsi.scenes.params import Precision, unflatten
-from jaxfsi.scenes.tank_2d import Fluid2DParams
 from jaxfsi.simulate import FlowProgram
 
 #: largest relative difference allowed between a resumed and an uninterrupted run's series
@@ -44,7 +43,7 @@ SNAPSHOTS_1D = 16
 #: the 2-D size of test_compile_once and test_dam_break_elastic_wall (dx = 5 mm, float64),
 #: 2.5 ms: 18 GC macro steps in 2 chunks
 WALL = dbw.DamBreakElasticWallParams(
-    fluid=Fluid2DParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.0025, snapshots=2, checkpoint_every=1
+    fluid=dbw.WallFluidParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.0025, snapshots=2, checkpoint_every=1
 )
 
 

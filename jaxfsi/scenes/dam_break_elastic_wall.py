@@ -64,7 +64,9 @@ from .steps import solid_finer_steps
 from .tank_2d import (
     FLUID_CFL_LIMIT,
     Fluid2DParams,
+    SlopeKind,
     TankParams,
+    WallStateKind,
     dtype_of,
     fluid_model,
     lattice_capacity,
@@ -100,8 +102,20 @@ class ObstacleParams:
 
 
 @dataclasses.dataclass(frozen=True)
+class WallFluidParams(Fluid2DParams):
+    """The 2-D fluid of :class:`~jaxfsi.scenes.tank_2d.Fluid2DParams` with this scene's
+    spacing and the seed's wall state and raw slopes: with the hydrostatic wall state and
+    the wall rows' renormalised slopes (docs/theory.md §1.11) the run at dx = 5 mm stopped
+    with an energy blow-up at t = 0.136 s."""
+
+    dx: float = param(0.004, "m", "lattice spacing (particle size)")
+    slopes: SlopeKind = param(SlopeKind.RAW, "-", "gradients behind the MUSCL slopes")
+    wall_state: WallStateKind = param(WallStateKind.PARTICLE, "-", "left state of the wall Riemann problem")
+
+
+@dataclasses.dataclass(frozen=True)
 class DamBreakElasticWallParams:
-    fluid: Fluid2DParams = group(lambda: Fluid2DParams(dx=0.004))
+    fluid: WallFluidParams = group(WallFluidParams)
     tank: TankParams = group(TankParams)
     obstacle: ObstacleParams = group(ObstacleParams)
     column_width: float = param(0.146, "m", "initial water column width")
