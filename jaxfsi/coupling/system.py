@@ -121,9 +121,8 @@ def stage_cache(
     facets = assemble_facets(model.interface.facets(model.solid.mesh.X, u), model.walls, fluid)
     if fields is None:
         fields = fr.particle_fields(model.fluid, fluid, model.neighbours)
-    return StageCache(
-        facets=facets, fields=fields, relation=fr.facet_relation(model.fluid, fluid, fields, facets, model.facet_slots)
-    )
+    relation = fr.facet_relation(model.fluid, fluid, fields, facets, model.facet_slots, model.neighbours)
+    return StageCache(facets=facets, fields=fields, relation=relation)
 
 
 def facet_velocities(model: CoupledModel, cache: StageCache, v_interface: Array) -> Array:

@@ -76,7 +76,8 @@ def stage(
     facets each particle sees, ``None`` for all)."""
     facets = assemble_facets(no_facets(state.x.shape[1], state.x.dtype), walls, state)
     fields = fr.particle_fields(model, state, nbr)
-    return StageCache(facets=facets, fields=fields, relation=fr.facet_relation(model, state, fields, facets, slots))
+    relation = fr.facet_relation(model, state, fields, facets, slots, nbr)
+    return StageCache(facets=facets, fields=fields, relation=relation)
 
 
 def stage_rates(

@@ -92,12 +92,11 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     n, d = state.x.shape
     xc, vc, omega = _columns(state.x), _columns(state.v), state.omega
 
-    # B_i everywhere: for a correction acting everywhere, renormalised slopes or the
-    # hydrostatic wall state (else on the wall rows only)
-    tensor = (
-        (model.correction.needs_tensor and model.correction.everywhere)
-        or model.reconstruction.slope_correction().needs_tensor
-        or model.wall_state.needs_tensor
+    # B_i everywhere only for what acts everywhere; the wall rows' B_i is computed on the
+    # rows (:func:`_rows_tensor`)
+    slope = model.reconstruction.slope_correction()
+    tensor = (model.correction.needs_tensor and model.correction.everywhere) or (
+        slope.needs_tensor and slope.everywhere
     )
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
@@ -136,20 +135,36 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
 
 
 def facet_relation(
-    model: SPHALE, state: FluidState, fields: ParticleFields, facets: WallFacets, slots: FacetSlots | None = None
+    model: SPHALE,
+    state: FluidState,
+    fields: ParticleFields,
+    facets: WallFacets,
+    slots: FacetSlots | None = None,
+    nbr: Neighbours | None = None,
 ) -> WallRelation:
     """The fluid's facet relation (seed eq. 3) for the current particles and facets.
 
-    ``slots`` lists the facets each particle sees; ``None`` means all of them (1-D)."""
+    ``slots`` lists the facets each particle sees; ``None`` means all of them (1-D). ``nbr``:
+    the neighbour lists, needed by a wall state that uses ``B_i`` of the wall rows."""
     if slots is None:
         slots = dense_slots(state.x.shape[0], facets.count)
     geom = slot_geometry(state.x, facets, slots)
     w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit))
-    q = None
-    if model.wall_state.needs_tensor:
-        b = slots.take(fields.tensor)
-        q = model.wall_state.offset(b, _rows_correction(model, b, geom, w), slots.take(fields.grad_p), geom, w)
-    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q)
+    rel = wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
+    if not model.wall_state.needs_tensor:
+        return rel
+    b = _rows_tensor(model, state, nbr, fields, slots)
+    q = model.wall_state.offset(b, _rows_correction(model, b, geom, w), slots.take(fields.grad_p), geom, w)
+    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q, b)
+
+
+def _rows_tensor(model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, slots: FacetSlots):
+    """``B_i`` (R, d, d) of the wall rows: taken from the particle fields where they hold it
+    for every particle, else summed over the rows' neighbours."""
+    if fields.tensor is not None:
+        return slots.take(fields.tensor)
+    rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
+    return _tensor(model, state, nbr, rows)
 
 
 def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:
@@ -200,12 +215,7 @@ def _correction(
         return None
     if model.correction.everywhere:
         return model.correction.matrix(fields.tensor, None)
-    slots = relation.slots
-    if fields.tensor is not None:  # B_i of every particle is there already
-        b = slots.take(fields.tensor)
-    else:
-        rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
-        b = _tensor(model, state, nbr, rows)
+    b = relation.b if relation.b is not None else _rows_tensor(model, state, nbr, fields, relation.slots)
     return _rows_correction(model, b, relation.geom, relation.w)
 
 
@@ -306,7 +316,7 @@ def _flat_wall_sum(kernel, y: float) -> float:
         return float(np.trapezoid(np.asarray(kernel.w(jnp.asarray(np.sqrt(y * y + t * t)), 1.0)), t))
 
 
-def _slope_fix(model: SPHALE, fields: ParticleFields, relation: WallRelation, fix):
+def _slope_fix(model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, relation: WallRelation, fix):
     """``v -> C v`` for the gradients behind the MUSCL slopes: the reconstruction's own
     renormalisation if it has one (``B_i^-1`` everywhere, or on the wall rows blended in
     by :func:`wall_presence`: ``I + a (B_i^-1 - I)``), else the momentum's near-wall
@@ -318,9 +328,10 @@ def _slope_fix(model: SPHALE, fields: ParticleFields, relation: WallRelation, fi
         c_all = slope.matrix(fields.tensor, None)
         return lambda v: correction.apply(c_all, v)
     slots = relation.slots
+    b = relation.b if relation.b is not None else _rows_tensor(model, state, nbr, fields, slots)
     a = wall_presence(model, relation.geom)[:, None, None]
-    eye = jnp.eye(fields.tensor.shape[-1], dtype=fields.tensor.dtype)
-    c_rows = eye + a * (slope.matrix(slots.take(fields.tensor), None) - eye)
+    eye = jnp.eye(b.shape[-1], dtype=b.dtype)
+    c_rows = eye + a * (slope.matrix(b, None) - eye)
     return lambda v: _apply_correction(c_rows, slots, v, False)
 
 
@@ -345,7 +356,7 @@ def stage_rates(
     c = _correction(model, state, nbr, fields, relation)
     full = model.correction.everywhere
     fix = lambda v: _apply_correction(c, slots, v, full)  # noqa: E731
-    dmass, dmv = _pair_flux(model, state, fields, nbr, fix, _slope_fix(model, fields, relation, fix))
+    dmass, dmv = _pair_flux(model, state, fields, nbr, fix, _slope_fix(model, state, nbr, fields, relation, fix))
     # wall terms on the wall rows (S_w, R), spread back to the particles
     omega_r, p_r, z_r = slots.take(state.omega), slots.take(fields.p), slots.take(fields.z)
     u_n = normal_velocity(slots.take(state.v), geom)

@@ -44,7 +44,7 @@ WALL_STATE_TOLERANCE = 1e-6
 
 
 class AbstractWallState(eqx.Module):
-    needs_tensor: eqx.AbstractClassVar[bool]  # needs B_i of every particle
+    needs_tensor: eqx.AbstractClassVar[bool]  # needs B_i of the wall rows
 
     @abc.abstractmethod
     def offset(self, b: Array | None, c: Array | None, grad_p: Array, geom: SlotGeometry, w: Array) -> Array | None:
