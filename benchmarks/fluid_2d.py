@@ -167,7 +167,9 @@ def policy_child(n: int, skin: float, t_end: float) -> dict:
         "capacities": list(out.cfg.capacities),
         "reallocations": out.reallocations,
         "wall_time_s": out.wall_time_s,
-        "particle_steps_per_s": n_p * steps / out.wall_time_s,
+        # None where every chunk call also loaded or compiled a program (a smoke run's few
+        # steps with a warm persistent cache): no stepping time was measured
+        "particle_steps_per_s": n_p * steps / out.wall_time_s if out.wall_time_s > 0 else None,
     }
 
 
@@ -196,7 +198,7 @@ def _profile(model, cfg, state, build) -> dict:
 
     # each part compiled once: the same program gives the next part's inputs and its timing
     gradient_pass = jax.jit(lambda s: fr.particle_fields(m, s, lists.pairs))
-    facet_relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets))
+    facet_relation = jax.jit(lambda s, fl: fr.facet_relation(m, s, fl, facets, lists.facets, lists.pairs))
     fields = gradient_pass(f)
     relation = facet_relation(f, fields)
     v0 = jax.numpy.zeros(facets.count, f.x.dtype)
@@ -204,7 +206,7 @@ def _profile(model, cfg, state, build) -> dict:
 
     def _flux(s, fl, c, r):
         fix = lambda v: fr._apply_correction(c, lists.facets, v, False)  # noqa: E731
-        return fr._pair_flux(m, s, fl, lists.pairs, fix, fr._slope_fix(m, fl, r, fix))
+        return fr._pair_flux(m, s, fl, lists.pairs, fix, fr._slope_fix(m, s, lists.pairs, fl, r, fix))
 
     flux_pass = jax.jit(_flux)
     return {
@@ -274,7 +276,7 @@ def main(argv=None) -> None:
         r = run_child(f"policy,{args.policy_size},{skin},0")
         print(
             f"whole run N = {r['particles']}, skin {skin:4.2f} h: {r['list_builds_per_step']:.3f} builds/step, "
-            f"{r['particle_steps_per_s']:.3g} particle-steps/s, capacities {r['capacities']}",
+            f"{r['particle_steps_per_s'] or float('nan'):.3g} particle-steps/s, capacities {r['capacities']}",
             flush=True,
         )
         return r
