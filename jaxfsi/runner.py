@@ -188,6 +188,7 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
         saves = checkpoint.Checkpoints(writer.file, name) if writer is not None and every else None
 
         def on_chunk(recs, state):
+            run.check_chunk(state)
             if writer is not None:
                 run.write_chunk(writer, recs, state)
 

@@ -138,6 +138,8 @@ class CoupledRun:
         self.n_snap = getattr(params, "snapshots", 0)
         self.frames: list[tuple] = []  # 2-D: (t, x, p, u, stress) of each snapshot
         self.cumulative = {"interface": 0.0, "walls": 0.0}
+        #: the scene's checks at every chunk end: the largest value of each, and when
+        self.chunk_checks: dict[str, dict[str, float]] = {}
 
     @property
     def particles(self) -> int:
@@ -189,6 +191,17 @@ class CoupledRun:
         self.cumulative["walls"] = float(e["walls_work_cumulative"][-1])
         return e
 
+    def check_chunk(self, state) -> None:
+        """The scene's checks (e.g. particles inside the obstacle) on the state that ends a
+        chunk: a leak that closes again before the end is still reported."""
+        if not self.scene.check:
+            return
+        t = float(state.t)
+        for name, value in self.scene.check(self.params, self.model, state).items():
+            seen = self.chunk_checks.get(name)
+            if seen is None or value > seen["max"]:
+                self.chunk_checks[name] = {"max": float(value), "t": t}
+
     def write_chunk(self, writer: RunWriter, recs, state) -> None:
         writer.append("series", {"t": recs["t"], **self.scene.monitors(recs)})
         writer.append("energy", self._energy_chunk(recs))
@@ -230,6 +243,8 @@ class CoupledRun:
         checks = scene.check(params, self.model, result.state) if scene.check else {}
         if checks:
             out["checks"] = checks
+        if self.chunk_checks:  # over every chunk end of this call (a resumed run: its own chunks)
+            out["checks_over_chunks"] = self.chunk_checks
         return out
 
     def finish(self, writer: RunWriter, result: RunOutput) -> None:

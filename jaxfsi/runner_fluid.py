@@ -150,6 +150,9 @@ class FluidRun:
         kw = {"on_chunk": on_chunk, "progress": progress, "label": scene.name, **kw}
         return simulate_flow(*args, chunk=chunk, monitor=monitor, **kw)
 
+    def check_chunk(self, state) -> None:
+        """Nothing to check at chunk ends (the fluid's checks are of the final state)."""
+
     def write_chunk(self, writer: RunWriter, recs, state) -> None:
         writer.append("series", {"t": recs["t"], **monitored_series(recs)})
         writer.append("energy", energy_series(recs))

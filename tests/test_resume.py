@@ -160,8 +160,11 @@ def test_resumed_2d_run_equals_the_uninterrupted_one(tmp_path):
     """dam-break-elastic-wall (lists that follow the flow, an interface that follows the
     obstacle), 2 chunks, a checkpoint after each. The copy's pointer is moved back to the
     first: the file of a run killed after writing the second chunk's rows and checkpoint,
-    before naming it. Resumed from the first, it ends as the uninterrupted run."""
-    run_scene(dbw.NAME, WALL, tmp_path / "whole", progress=False, plots=False)
+    before naming it. Resumed from the first, it ends as the uninterrupted run. The run's
+    leak check (particles inside the deformed obstacle) is made at every chunk end."""
+    whole = run_scene(dbw.NAME, WALL, tmp_path / "whole", progress=False, plots=False)
+    leak = whole["checks_over_chunks"]["particles_inside_obstacle"]
+    assert leak["max"] == 0 and whole["checks"]["particles_inside_obstacle"] == 0
     shutil.copytree(tmp_path / "whole", tmp_path / "resumed")
     with h5py.File(tmp_path / "resumed" / "run.h5", "r+") as f:
         top = f["checkpoint"]

@@ -28,6 +28,8 @@ get them from the cell-list search (:func:`jaxfsi.fluid.cells.build_cross`). Per
   of ``d_i`` (a free surface meeting the wall) is not the wall's and is left alone (the
   pseudo-inverse drops the null direction of ``M_i``). At a corner ``M_i`` is regular and
   the deficit is shared between the two walls. ``docs/theory.md`` §1.3 and §1.7 derive it.
+  The ratio ``lambda_i . n_k`` is capped at ``max_ratio`` (2): a deficit that no wall at
+  that distance could cause is a free surface's (a cavity between the particle and the wall).
 """
 
 from __future__ import annotations
@@ -186,7 +188,25 @@ def filtered_solve(m: list[list[Array]], rhs: list[Array], tolerance: float = RA
 
 
 class LatticeWallWeight(AbstractWallWeight):
-    """Lattice-consistent wall weight built from the particle's kernel deficit (module doc)."""
+    """Lattice-consistent wall weight built from the particle's kernel deficit (module doc).
+
+    Attributes:
+        max_ratio: the largest ``w_ik / W_ik`` (-). In the continuum the kernel weight is
+            exact (``lambda_i . n_k = 1``); on a lattice the ratio stays within a few percent
+            of 1 (1.04 at most in the scenes' starting lattices). A larger ratio means that
+            the deficit is not the wall's: water that has separated from the wall leaves a
+            cavity between the particle and a facet at the edge of its support, and the
+            solve would hand that facet the cavity's whole deficit (ratios up to 1e8 were
+            seen in the elastic wall at dx = 5 mm), a wall stiffness beyond the time step's
+            stability limit (docs/theory.md §1.12). Above ``max_ratio`` the rest of the deficit
+            acts as the free surface it is.
+    """
+
+    max_ratio: float = eqx.field(static=True, default=2.0)
+
+    def __check_init__(self):
+        if not self.max_ratio >= 1.0:
+            raise ValueError(f"max_ratio must be >= 1 (the continuum weight's ratio; got {self.max_ratio!r})")
 
     def __call__(self, kernel, h, geom, deficit):
         d = deficit.shape[1]
@@ -195,7 +215,7 @@ class LatticeWallWeight(AbstractWallWeight):
         m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
         lam = filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
-        return wk * jnp.maximum(ln, 0.0)
+        return wk * jnp.clip(ln, 0.0, self.max_ratio)
 
 
 class WallRelation(eqx.Module):

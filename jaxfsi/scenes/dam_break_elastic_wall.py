@@ -105,8 +105,9 @@ class ObstacleParams:
 class WallFluidParams(Fluid2DParams):
     """The 2-D fluid of :class:`~jaxfsi.scenes.tank_2d.Fluid2DParams` with this scene's
     spacing and the seed's wall state and raw slopes: with the hydrostatic wall state and
-    the wall rows' renormalised slopes (docs/theory.md §1.11) the run at dx = 5 mm stopped
-    with an energy blow-up at t = 0.136 s."""
+    the wall rows' renormalised slopes (docs/theory.md §1.11) the run at dx = 5 mm stops at
+    t = 0.39 s with a particle out of the box (0.136 s before the wall weight's cap of
+    §1.12); with these options it runs to 0.6 s."""
 
     dx: float = param(0.004, "m", "lattice spacing (particle size)")
     slopes: SlopeKind = param(SlopeKind.RAW, "-", "gradients behind the MUSCL slopes")
