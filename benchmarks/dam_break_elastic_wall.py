@@ -132,7 +132,12 @@ def resolutions(args, base) -> None:
     rows, curves = {}, {}
     for dx in args.resolutions:
         key = f"{1e3 * dx:g} mm"
-        rows[key], curves[key] = resolution(base, dx, progress=not args.smoke)
+        try:
+            rows[key], curves[key] = resolution(base, dx, progress=not args.smoke)
+        except ValueError as e:  # a spacing the scene refuses (e.g. the obstacle thinner than the support)
+            rows[key] = {"dx_m": dx, "completed": False, "refused": str(e)}
+            print(f"dx {key:7s} refused: {e}", flush=True)
+            continue
         r, err = rows[key], rows[key]["errors"]
         print(
             f"dx {key:7s} N={r['particles']:5d} steps={r['steps']:5d} to t={r['t_reached_s']:.3f} s "
@@ -142,7 +147,7 @@ def resolutions(args, base) -> None:
             + ("" if r["completed"] else f"  STOPPED: {r['error']}"),
             flush=True,
         )
-        peaks = [r["errors"]["peak_m"] for r in rows.values() if r["completed"] and r["errors"]]
+        peaks = [r["errors"]["peak_m"] for r in rows.values() if r["completed"] and r.get("errors")]
         _, med, ryz = elastic_wall.data()
         payload = {
             "smoke": args.smoke,

@@ -34,4 +34,6 @@ def test_there_are_notebooks():
         "02_multistep.ipynb",
         "03_identify_1d.ipynb",
         "04_identify_plate.ipynb",
+        "05_elastic_wall.ipynb",
+        "06_sweep.ipynb",
     }
