@@ -165,6 +165,15 @@ def resolutions(args, base) -> None:
         plot_resolutions(rows, curves, base.envelope_widening, folder / "dam_break_elastic_wall_resolutions.png")
 
 
+def published(ax, widen: float) -> None:
+    """The two published curves and the band between them widened by ``widen`` x the peak."""
+    tr, med, ryz = elastic_wall.data()
+    te, lo, hi = elastic_wall.envelope(widen)
+    ax.fill_between(te, lo, hi, color="0.88", label=f"published band $\\pm$ {widen:g} x peak")
+    ax.plot(tr, med, "k--", lw=1.1, label="Meduri et al. 2017")
+    ax.plot(tr, ryz, "k:", lw=1.3, label="Ryzhakov et al. 2010")
+
+
 def plot_resolutions(rows, curves, widen: float, path) -> None:
     import matplotlib
 
@@ -172,11 +181,7 @@ def plot_resolutions(rows, curves, widen: float, path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    tr, med, ryz = elastic_wall.data()
-    te, lo, hi = elastic_wall.envelope(widen)
-    ax.fill_between(te, lo, hi, color="0.88", label=f"published band $\\pm$ {widen:g} x peak")
-    ax.plot(tr, med, "k--", lw=1.1, label="Meduri et al. 2017")
-    ax.plot(tr, ryz, "k:", lw=1.3, label="Ryzhakov et al. 2010")
+    published(ax, widen)
     for key, cv in curves.items():
         r = rows[key]
         note = "" if r["completed"] else f" (stopped at {r['t_reached_s']:.3f} s)"
@@ -198,11 +203,7 @@ def plot(rows, curves, widen: float, path) -> None:
     import matplotlib.pyplot as plt
 
     fig, (a, b, c) = plt.subplots(3, 1, figsize=(6.4, 8.6), sharex=True)
-    tr, med, ryz = elastic_wall.data()
-    te, lo, hi = elastic_wall.envelope(widen)
-    a.fill_between(te, lo, hi, color="0.88", label=f"published band $\\pm$ {widen:g} x peak")
-    a.plot(tr, med, "k--", lw=1.1, label="Meduri et al. 2017")
-    a.plot(tr, ryz, "k:", lw=1.3, label="Ryzhakov et al. 2010")
+    published(a, widen)
     for label, cv in curves.items():
         a.plot(cv["t"], cv["ux"], lw=1.4, label=f"{label}: {rows[label]['wall_time_s']:.0f} s")
         b.plot(cv["t"], cv["interface"], lw=1.2, label=label)
