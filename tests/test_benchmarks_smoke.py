@@ -97,6 +97,14 @@ OUT_FILE = {"compile_times.py", "coupled_profile.py"}
 #: scripts whose JSON does not carry the ``smoke`` flag
 NO_SMOKE_FLAG = {"compile_times.py", "coupled_profile.py", "fluid_2d.py"}
 
+#: scripts that write a second JSON beside the first: (its name, the entries to check)
+ALSO = {
+    "dam_break_elastic_wall.py": (
+        "dam_break_elastic_wall_resolutions.json",
+        ["runs/*/t_reached_s", "runs/*/energy_max_relative_rise", "runs/*/particles_inside_obstacle_max"],
+    ),
+}
+
 SCRIPTS = sorted(p.name for p in BENCH.glob("*.py") if not p.name.startswith("_"))
 
 
@@ -152,14 +160,22 @@ def test_benchmark_smoke(script, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     written = tmp_path / name if name else _written(res.stdout)
     assert (BENCH / "results") not in written.resolve().parents, f"{script} wrote into benchmarks/results"
-    doc = json.loads(written.read_text())
+    docs = [(json.loads(written.read_text()), paths)]
+    if script in ALSO:
+        docs.append((json.loads((tmp_path / ALSO[script][0]).read_text()), ALSO[script][1]))
+    for doc, paths in docs:
+        _check_finite(script, doc, paths)
+        if name is not None and script not in NO_SMOKE_FLAG:
+            assert doc.get("smoke") is True, f"{script}: the JSON does not say it is a smoke run"
+    # the real results are left alone (compared by content: a real run may write them meanwhile)
+    assert not real.exists() or real.read_text() != written.read_text(), f"{script} wrote over {real}"
+
+
+def _check_finite(script: str, doc: dict, paths: list[str]) -> None:
+    """Every value at each of ``paths`` of ``doc`` is a finite number."""
     for path in paths:
         values = _values(doc, path)
         assert values, f"{script}: nothing at {path}"
         for v in values:
             assert isinstance(v, int | float) and not isinstance(v, bool), f"{script}: {path} = {v!r}"
             assert math.isfinite(v), f"{script}: {path} = {v!r}"
-    if name is not None and script not in NO_SMOKE_FLAG:
-        assert doc.get("smoke") is True, f"{script}: the JSON does not say it is a smoke run"
-    # the real results are left alone (compared by content: a real run may write them meanwhile)
-    assert not real.exists() or real.read_text() != written.read_text(), f"{script} wrote over {real}"
