@@ -105,3 +105,15 @@ def test_the_cap_changes_nothing_on_a_lattice_against_walls():
 def test_max_ratio_below_one_is_refused():
     with pytest.raises(ValueError, match="max_ratio"):
         fl.LatticeWallWeight(max_ratio=0.5)
+
+
+def test_the_scenes_cap_is_a_checked_parameter():
+    """``fluid.wall_weight_cap``: 2 in the tank scenes, 0 (no cap) in the hydrostatic plate,
+    whose lid takes its surface row's deficit (docs/theory.md §1.12); 0 < cap < 1 is refused."""
+    from jaxfsi.scenes.hydrostatic_plate import FluidParams as PlateFluid
+    from jaxfsi.scenes.tank_2d import near_wall_options, validate_fluid_params
+
+    assert near_wall_options(WallFluidParams())["wall_weight"].max_ratio == 2.0
+    assert near_wall_options(PlateFluid())["wall_weight"].max_ratio == np.inf
+    with pytest.raises(ValueError, match="fluid.wall_weight_cap"):
+        validate_fluid_params(dataclasses.replace(WallFluidParams(), wall_weight_cap=0.5))

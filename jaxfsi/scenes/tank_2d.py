@@ -24,6 +24,7 @@ from ..fluid.kernel import WendlandC2, lattice_beta
 from ..fluid.model import SPHALE
 from ..fluid.reconstruction import MUSCL, FirstOrder
 from ..fluid.wall_state import HydrostaticWallState, ParticleWallState
+from ..fluid.walls import LatticeWallWeight
 from .params import Precision, dtype_of, group, param, require_positive
 
 #: largest allowed CFL number of the fluid step, in units of h/(c0 + v_max) (docs/theory.md §1.6)
@@ -71,6 +72,9 @@ class Fluid2DParams:
     slopes: SlopeKind = param(SlopeKind.WALL_ROWS, "-", "gradients behind the MUSCL slopes")
     wall_state: WallStateKind = param(WallStateKind.HYDROSTATIC, "-", "left state of the wall Riemann problem")
     gradient_floor: float = param(0.3, "-", "floor on the kernel tensor where slopes and wall states renormalise")
+    wall_weight_cap: float = param(
+        2.0, "-", "largest w_ik / W_ik of the lattice wall weight (docs/theory.md §1.12; 0: no cap, the seed's)"
+    )
     skin: float = param(0.3, "-", "Verlet skin / h (0 rebuilds the neighbour list every step)")
 
 
@@ -95,6 +99,8 @@ def validate_fluid_params(f: Fluid2DParams, skin_may_be_zero: bool = True) -> No
         raise ValueError(f"fluid.min_eigenvalue must be in (0, 1] (got {f.min_eigenvalue})")
     if not 0.0 < f.gradient_floor <= 1.0:
         raise ValueError(f"fluid.gradient_floor must be in (0, 1] (got {f.gradient_floor})")
+    if not (f.wall_weight_cap == 0.0 or f.wall_weight_cap >= 1.0):
+        raise ValueError(f"fluid.wall_weight_cap must be 0 (no cap) or >= 1 (got {f.wall_weight_cap})")
     if f.gamma < 1.0:
         raise ValueError(f"fluid.gamma must be >= 1 (got {f.gamma})")
 
@@ -117,7 +123,7 @@ def time_step(f: Fluid2DParams, v_max: float) -> float:
 def near_wall_options(f: Fluid2DParams) -> dict:
     """The numerical options of ``f`` that act next to walls and free surfaces, as
     :class:`~jaxfsi.fluid.model.SPHALE` fields: ``reconstruction``, ``correction``,
-    ``wall_state`` (docs/theory.md §1.8, §1.11)."""
+    ``wall_state``, ``wall_weight`` (docs/theory.md §1.8, §1.11, §1.12)."""
     corr = {
         CorrectionKind.WALL_TANGENT: fc.WallTangentRenormalisation(min_eigenvalue=f.min_eigenvalue),
         CorrectionKind.NONE: fc.NoCorrection(),
@@ -135,7 +141,8 @@ def near_wall_options(f: Fluid2DParams) -> dict:
         state = HydrostaticWallState(min_eigenvalue=f.gradient_floor)
     else:
         state = ParticleWallState()
-    return {"reconstruction": rec, "correction": corr, "wall_state": state}
+    cap = f.wall_weight_cap if f.wall_weight_cap > 0.0 else math.inf
+    return {"reconstruction": rec, "correction": corr, "wall_state": state, "wall_weight": LatticeWallWeight(cap)}
 
 
 def fluid_model(f: Fluid2DParams, dtype) -> SPHALE:

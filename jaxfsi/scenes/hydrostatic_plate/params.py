@@ -30,6 +30,13 @@ class FluidParams(Fluid2DParams):
     # were measured with them (the hydrostatic wall state moves the 20 ms mean by -1.3e-3)
     slopes: SlopeKind = param(SlopeKind.RAW, "-", "gradients behind the MUSCL slopes")
     wall_state: WallStateKind = param(WallStateKind.PARTICLE, "-", "left state of the wall Riemann problem")
+    # no cap on the wall weight either: the tank's lid, 1.67 h above the surface row, takes
+    # that row's free-surface deficit under the seed's weight (ratios up to 392), and the
+    # validated figures were measured so; with the cap of 2 the 40 ms time mean of the
+    # deflection moves from +1.1e-4 to -3.6e-4 of the FE value (docs/theory.md §1.12)
+    wall_weight_cap: float = param(
+        0.0, "-", "largest w_ik / W_ik of the lattice wall weight (docs/theory.md §1.12; 0: no cap, the seed's)"
+    )
 
 
 @dataclasses.dataclass(frozen=True)
