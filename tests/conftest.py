@@ -54,9 +54,9 @@ GROUP_SECONDS = {
     "test_notebooks.py[02_multistep.ipynb]": 43,
     "test_identify.py": 39,
     "test_coupled_2d_io.py": 36,
-    # the next two measured alone (81 s and 100 s beside a benchmark run), not in the profile run
-    "test_wall_cavity.py": 40,
-    "test_notebooks.py[05_elastic_wall.ipynb]": 60,
+    # the next two from the suite run that added them (359 tests, 3,510 s of tests)
+    "test_wall_cavity.py": 66,
+    "test_notebooks.py[05_elastic_wall.ipynb]": 11,
     "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 31,
     "test_benchmarks_smoke.py[speed_vs_error_2d.py]": 30,
     "test_benchmarks_smoke.py[dam_break_resolution.py]": 28,
