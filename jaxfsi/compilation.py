@@ -20,6 +20,7 @@ import dataclasses
 import os
 import tempfile
 import threading
+import time
 import warnings
 from pathlib import Path
 
@@ -42,17 +43,36 @@ CACHE_ENV = "JAXFSI_CACHE_DIR"
 @dataclasses.dataclass
 class CompileStats:
     """Compile work seen by a :class:`CompileMeter`: ``seconds`` (tracing + lowering +
-    backend compile or cache retrieval), ``backend_compiles`` (programs compiled or loaded
-    from the persistent cache), ``cache_hits`` / ``cache_misses`` (persistent cache)."""
+    backend compile or cache retrieval, as wall time: events that overlap, such as the trace of
+    a jitted function inside the trace of another, count once), ``backend_compiles``
+    (programs compiled or loaded from the persistent cache), ``cache_hits`` /
+    ``cache_misses`` (persistent cache)."""
 
     seconds: float = 0.0
     backend_compiles: int = 0
     cache_hits: int = 0
     cache_misses: int = 0
     names: list[str] = dataclasses.field(default_factory=list)  # backend-compiled functions, in order
+    #: disjoint (start, end) perf_counter intervals covered by compile events, in order
+    spans: list[tuple[float, float]] = dataclasses.field(default_factory=list, repr=False)
 
     def copy(self) -> CompileStats:
-        return dataclasses.replace(self, names=list(self.names))
+        return dataclasses.replace(self, names=list(self.names), spans=list(self.spans))
+
+    def cover(self, start: float, end: float) -> None:
+        """Add the interval [start, end] (s, perf_counter) to ``seconds``, less what earlier
+        events already covered (an event is reported when it ends, so earlier spans end no
+        later than ``end``; a nested event ends inside the one that holds it)."""
+        kept = []
+        for s0, e0 in self.spans:
+            if e0 < start:
+                kept.append((s0, e0))
+            else:  # overlaps [start, end]: merge it in
+                self.seconds -= e0 - s0
+                start, end = min(start, s0), max(end, e0)
+        kept.append((start, end))
+        self.seconds += end - start
+        self.spans = kept
 
     def __sub__(self, other: CompileStats) -> CompileStats:
         return CompileStats(
@@ -61,6 +81,7 @@ class CompileStats:
             self.cache_hits - other.cache_hits,
             self.cache_misses - other.cache_misses,
             self.names[len(other.names) :],
+            [],
         )
 
 
@@ -72,9 +93,10 @@ _registered = False
 def _on_duration(event: str, duration: float, **kwargs) -> None:
     if event not in COMPILE_EVENTS or not _active:
         return
+    end = time.perf_counter()
     with _lock:
         for s in _active:
-            s.seconds += duration
+            s.cover(end - duration, end)
             if event == BACKEND_COMPILE_EVENT:
                 s.backend_compiles += 1
                 s.names.append(str(kwargs.get("fun_name", "?")))

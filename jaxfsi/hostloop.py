@@ -233,10 +233,12 @@ def run_chunks(
                             raise err
                         state = program.regrow(state, lists)
                         reallocs += 1
-                        rerun += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
+                        rerun += max(0.0, (time.perf_counter() - t0) - (meter.snapshot().seconds - c0))
                         continue
                     recs = {key: v[:n] for key, v in program.flatten(rec).items()}
-                    wall += (time.perf_counter() - t0) - (meter.snapshot().seconds - c0)
+                    # stepping = the call's time less the compile work inside it (never < 0:
+                    # an event that began before t0 is counted whole)
+                    wall += max(0.0, (time.perf_counter() - t0) - (meter.snapshot().seconds - c0))
                     bad = program.first_failure(recs)
                     if bad is not None:
                         valid = _concat([*got, {key: v[: bad.row] for key, v in recs.items()}])

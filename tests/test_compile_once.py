@@ -80,6 +80,36 @@ def test_the_meter_counts_compiles():
     assert second.stats.backend_compiles == 0, second.stats
 
 
+def test_overlapping_compile_events_count_once():
+    """Compile seconds are wall time: a nested event (a jitted function traced inside another's
+    trace) adds nothing; disjoint ones add up. A sum of durations once made a short run's
+    stepping time (its elapsed time less its compile time) come out below zero."""
+    from jaxfsi.compilation import CompileStats
+
+    s = CompileStats()
+    s.cover(1.0, 1.5)  # inner trace
+    s.cover(0.8, 2.0)  # the outer trace that holds it
+    assert s.seconds == pytest.approx(1.2, abs=1e-12)
+    s.cover(1.9, 2.5)  # overlaps the end of the last one
+    assert s.seconds == pytest.approx(1.7, abs=1e-12)
+    s.cover(3.0, 3.25)  # disjoint
+    assert s.seconds == pytest.approx(1.95, abs=1e-12)
+    assert s.spans == [(0.8, 2.5), (3.0, 3.25)]
+
+    # the meter's seconds never exceed the elapsed time of what it measured
+    import time
+
+    import jax
+    import jax.numpy as jnp
+
+    inner = jax.jit(lambda x: jnp.cos(x) * 1.375)
+    outer = jax.jit(lambda x: jax.lax.fori_loop(0, 3, lambda i, y: inner(y) + 0.5, x))
+    t0 = time.perf_counter()
+    with CompileMeter() as m:
+        outer(jnp.arange(5.0)).block_until_ready()
+    assert 0 < m.stats.seconds <= time.perf_counter() - t0
+
+
 def test_a_new_step_ratio_is_a_new_compile_of_the_chunk_only():
     base = {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4, "scheme": "mgc"}
     _run("shock-1d", {**base, "m": 2})
