@@ -9,7 +9,10 @@ Parts, with how many times a macro step runs each:
 - ``list_refresh``   Verlet check (and rebuild) of the particle and facet lists (moving interface only)
 - ``geometry``       interface normals and lengths of the current configuration (moving only)
 - ``prepare``        the scheme's operators (GC: ``B dt_s/2 M^-1 L_p``; moving: every step)
-- ``stage_cache``    a fluid gradient pass + the facet relation
+- ``fields``         a fluid gradient pass (the particle fields of a stage)
+- ``relation``       the facet relation of a stage (seed eq. 3: every facet's ``g`` and ``K``);
+                     a moving interface evaluates it at the mid-point and for the next step
+                     (same-step: also at the end, for its solve at t^{n+1})
 - ``fluid_stage``    a fluid flux pass (rates with the interface velocity given)
 - ``solid_micro``    the solid's micro-steps with their multiplier solves (GC), or the free
                      micro-steps (MGC), or the two Newmark stages (same-step)
@@ -117,13 +120,20 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
         )
         parts["prepare"] = _net(jax.jit(lambda sch, m: sch.prepare(m)), (inner, now), repeat)
         counts.update(list_refresh=1, geometry=1, prepare=1)
-    cache_fn = jax.jit(lambda m, f, u: sy.stage_cache(m, f, u))
-    parts["stage_cache"] = _net(cache_fn, (now, st.fluid, st.solid.u), repeat)
+    from jaxfsi.fluid import rates as fr
+
+    fields_fn = jax.jit(lambda m, f: fr.particle_fields(m.fluid, f, m.neighbours).grad_p)
+    parts["fields"] = _net(fields_fn, (now, st.fluid), repeat)
+    relation_fn = jax.jit(
+        lambda m, f, c: fr.facet_relation(m.fluid, f, c.fields, c.facets, m.facet_slots, m.neighbours).g
+    )
+    parts["relation"] = _net(relation_fn, (now, st.fluid, st.cache), repeat)
     v = now.interface.B(st.solid.v)
     rates_fn = jax.jit(lambda m, f, c, v: sy.fluid_rates(m, f, c, v)[0].mv)
     parts["fluid_stage"] = _net(rates_fn, (now, st.fluid, st.cache, v), repeat)
     counts["fluid_stage"] = 2
-    counts["stage_cache"] = 3 if moving else 2
+    counts["fields"] = 2
+    counts["relation"] = 3 if moving and isinstance(inner, SameStep) else 2
     iface, _, _ = now.slices()
     K, g = st.cache.relation.K[iface], st.cache.relation.g[iface]
     if isinstance(inner, GC):
@@ -207,7 +217,9 @@ CASES = {
     "dam-break-elastic-wall GC (defaults)": ("dam-break-elastic-wall", {"precision": "float32"}),
     "dam-break-elastic-wall same-step": ("dam-break-elastic-wall", {"precision": "float32", "scheme": "same-step"}),
 }
-FLUID = {"fluid.dx": 0.004, "precision": "float32"}
+#: the fluid-alone yardstick: the same tank, spacing and fluid options as the elastic wall's
+#: defaults (its wall state and slopes, jaxfsi/scenes/dam_break_elastic_wall.py)
+FLUID = {"fluid.dx": 0.004, "precision": "float32", "fluid.slopes": "raw", "fluid.wall_state": "particle"}
 SMOKE = {
     "shock-1d MGC m = 4 (smoke)": ("shock-1d", {"fluid.particles": 100, "solid.elements": 40, "scheme": "mgc", "m": 4})
 }

@@ -89,24 +89,51 @@ def test_collapse_dissipates_and_the_interface_never_injects(reused):
 
 
 def test_start_cache_reuses_the_fields_only_where_the_lists_were_kept(reused):
-    """A macro step whose refresh keeps the lists takes the particle fields from the previous
-    step's end-of-step cache and recomputes the facet part (new normals): the cache equals
-    :func:`stage_cache` of the step's geometry to 1e-12 of each field's largest value."""
-    from jaxfsi.coupling.system import stage_cache
+    """The cache a macro step leaves for the next one (its lists refreshed, the facet part
+    with the new normals, the particle fields taken from the inner scheme's end-of-step
+    cache where the lists were kept) equals :func:`stage_cache` of the state's geometry to
+    1e-12 of each field's largest value; the last record's interface pressure is that
+    cache's pressure at the obstacle's final velocity."""
+    from jaxfsi.coupling.system import interface_pressure, stage_cache
 
     model, scheme, out = reused
     st = out.state
-    lists = scheme.refreshed(model, st)
-    assert int(lists.builds) == int(st.lists.builds)  # this state's step keeps its lists
-    now = scheme.current(model, st.solid.u, lists)
-    got = scheme.start_cache(now, st, lists)
+    now = scheme.model_at(model, st)
     fresh = stage_cache(now, st.fluid, st.solid.u)
-    for a, b in zip(jax.tree.leaves(got), jax.tree.leaves(fresh), strict=True):
+    for a, b in zip(jax.tree.leaves(st.cache), jax.tree.leaves(fresh), strict=True):
         a, b = np.asarray(a), np.asarray(b)
         if not np.issubdtype(b.dtype, np.floating):
             np.testing.assert_array_equal(a, b)
         elif b.size:  # two programs fuse the same sums differently: round-off (measured 1.3e-13)
             np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * float(np.max(np.abs(b))))
+    p_end = np.asarray(interface_pressure(now, fresh, now.interface.B(st.solid.v)))
+    scale = max(float(np.max(np.abs(p_end))), 1.0)  # Pa (0 before the surge arrives)
+    np.testing.assert_allclose(out.records["p_interface"][-1], p_end, rtol=0, atol=1e-10 * scale)
+
+
+def test_refresh_at_the_step_end_equals_a_refresh_at_the_step_start(reused):
+    """A macro step refreshes the lists, the geometry and the stage cache for the step after
+    it (and so drops the inner scheme's own end-of-step relation). Three steps of that equal
+    three steps written the other way round, refresh first and then the inner step, from
+    the same state (float64, relative to each field's largest value; measured 1e-14 over
+    1,500 steps at this spacing)."""
+    model, scheme, out = reused
+
+    @jax.jit
+    def start_first(st):
+        lists = scheme.refreshed(model, st)
+        now = scheme.current(model, st.solid.u, lists)
+        start = dataclasses.replace(st, cache=scheme.start_cache(now, st, lists), lists=lists)
+        new, _ = scheme.inner.step(now, scheme.inner.prepare(now), start)
+        return dataclasses.replace(new, lists=lists)
+
+    end_first = jax.jit(lambda st: scheme.step(model, None, st)[0])
+    a = b = out.state
+    for _ in range(3):
+        a, b = start_first(a), end_first(b)
+    for get in (lambda s: s.fluid.x, lambda s: s.fluid.v, lambda s: s.fluid.omega, lambda s: s.solid.u):
+        x, y = np.asarray(get(a)), np.asarray(get(b))
+        np.testing.assert_allclose(y, x, rtol=0, atol=1e-12 * float(np.max(np.abs(x))))
 
 
 def test_bad_inputs_name_the_parameter():

@@ -5,7 +5,7 @@ The coupled schemes take the particle-particle and particle-facet lists and the 
 normals from the :class:`~jaxfsi.coupling.CoupledModel`, fixed for a whole run: right for
 the hydrostatic plate (the water moves by 1e-4 m, the plate deflects by 7e-5 m), wrong for a
 breaking dam on a wall that bends by centimetres. :class:`MovingInterface` wraps any scheme
-and, at the start of every macro step,
+and, for every macro step (at the end of the step before it, or at the start of a run),
 
 1. refreshes the lists (Verlet skin, :mod:`jaxfsi.fluid.verlet`) with the interface facets
    where the solid's wet surface now is, rebuilding them inside the compiled step when a
@@ -16,7 +16,9 @@ and, at the start of every macro step,
 3. recomputes the inner scheme's operators (``prepare``: e.g. GC's ``B (dt_s/2) M^-1 L_p``,
    which depends on the normals) and the fluid's stage cache with them;
 
-then takes the inner scheme's step. The interface work and impulse of a macro step are those
+then takes the inner scheme's step. The refresh at the end of a step uses the state that the
+next step starts from, so the numbers are those of a refresh at its start; its stage cache
+gives the record's end-of-step interface pressure too. The interface work and impulse of a macro step are those
 of the inner scheme with the normals of that step (docs/theory.md §6).
 
 The lists live in :attr:`CoupledState.lists`. Their buffers have fixed capacities (the
@@ -42,7 +44,7 @@ from ..fluid.state import WallFacets as _Facets
 from ..solid.mesh2d import WetSurface
 from ..solid.state import SolidState
 from .schemes.base import AbstractScheme
-from .system import CoupledModel, CoupledState, StageCache, StepRecord, stage_cache
+from .system import CoupledModel, CoupledState, StageCache, StepRecord, interface_pressure, stage_cache
 
 #: a bound on one step's motion: ``dt (MOTION_SPEED_FACTOR |v|_max + |a|_max dt)``
 #: (the RK2 mid-point stage moves a particle by at most ~|v| dt + |a| dt^2/2; the factor
@@ -131,19 +133,29 @@ class MovingInterface(AbstractScheme):
         return self.inner.initial_record(self.current(model, st.solid.u, st.lists), st)
 
     def step(self, model: CoupledModel, aux, st: CoupledState) -> tuple[CoupledState, StepRecord]:
-        lists = self.refreshed(model, st)
-        now = self.current(model, st.solid.u, lists)
-        start = dataclasses.replace(st, cache=self.start_cache(now, st, lists), lists=lists)
-        new, rec = self.inner.step(now, self.inner.prepare(now), start)
-        return dataclasses.replace(new, lists=lists), rec
+        """The inner step with the lists and geometry of ``st`` (made for it at the end of the
+        step before, or by :meth:`init`), then the refresh for the step after: its lists, its
+        interface geometry and its stage cache, whose relation also gives the record's
+        end-of-step interface pressure. The inner scheme's own end-of-step relation (with
+        this step's normals) is then unused and the compiler drops it: a macro step evaluates
+        the facet relation twice, as a fluid step does, not three times."""
+        now = self.current(model, st.solid.u, st.lists)
+        new, rec = self.inner.step(now, self.inner.prepare(now), st)
+        new = dataclasses.replace(new, lists=st.lists)
+        lists = self.refreshed(model, new)
+        after = self.current(model, new.solid.u, lists)
+        cache = self.start_cache(after, new, lists)
+        rec = dataclasses.replace(rec, p_interface=interface_pressure(after, cache, after.interface.B(new.solid.v)))
+        return dataclasses.replace(new, cache=cache, lists=lists), rec
 
     def start_cache(self, now: CoupledModel, st: CoupledState, lists: verlet.NeighbourLists) -> StageCache:
         """The stage cache at the start of a macro step, with its lists and interface geometry
-        ``now``. The facet part depends on the new normals and is always recomputed; the
-        particle fields depend only on the particles and the pair lists, so where the lists
-        were kept (no rebuild in this step's refresh) they are those of the end-of-step cache
-        the previous step left in ``st.cache`` (the same numbers: the same function of the
-        same arguments), and only a rebuilt step recomputes them."""
+        ``now``, from the state ``st`` that the step before ended in (``st.lists`` its lists).
+        The facet part depends on the new normals and is always recomputed; the particle
+        fields depend only on the particles and the pair lists, so where the lists were kept
+        (no rebuild in this refresh) they are those of the inner scheme's end-of-step cache
+        in ``st.cache`` (the same numbers: the same function of the same arguments), and only
+        a rebuild recomputes them."""
         kept = lists.builds == st.lists.builds
         fields = jax.lax.cond(
             kept,

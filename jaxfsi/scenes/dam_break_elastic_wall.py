@@ -32,6 +32,7 @@ from __future__ import annotations
 import dataclasses
 import enum
 import functools
+import math
 from pathlib import Path
 
 import jax
@@ -260,8 +261,21 @@ def tank_walls(p: DamBreakElasticWallParams, dtype) -> FluidWalls:
 def search_config(p: DamBreakElasticWallParams, x: np.ndarray, n_facets: int) -> verlet.SearchConfig:
     """Cell grid over the tank and the initial capacities (the host grows them on overflow).
 
-    Wall rows: the particles near the walls at the start plus a quarter of all particles
-    (the surge wets the bottom, the obstacle and the right wall as it goes)."""
+    Sized for the whole run, so that the default run compiles its chunk once: a capacity
+    that overflows costs a re-run of the chunk and a compile of a new one (40-50 s at
+    dx = 4 mm), while a spare slot costs every step of every pass over it. Measured at
+    dx = 4 mm to 0.6 s (GC, float32), need against capacity:
+
+    - pair slots: 36 on the starting lattice, 41 after the impact (t = 0.23 s): 1.2 x the
+      lattice's count + 4 = 48;
+    - facets per wall row: 10 at the start, 12-14 where the water meets the obstacle's foot
+      (two walls of facets closer than ``dx``): ``3 radius`` of the densest wall's facets
+      + 4 = 16;
+    - wall rows: 318 at the start (the water against the left wall and the bottom), about
+      610 once the surge wets the bottom, the obstacle and the right wall: 2.2 x the
+      starting ones + 64 = 763.
+
+    The previous sizes (30 facet slots, 1134 rows) left 93 % of the facet slots empty."""
     f, tank, s = p.fluid, p.tank, p.obstacle
     h = f.h_factor * f.dx
     skin = f.skin * h
@@ -274,11 +288,11 @@ def search_config(p: DamBreakElasticWallParams, x: np.ndarray, n_facets: int) ->
         grid=grid,
         support=2.0 * h,
         skin=skin,
-        capacity=lattice_capacity(f.dx, radius) + 4,
+        capacity=math.ceil(1.2 * lattice_capacity(f.dx, radius)) + 4,
         cell_capacity=int(2.0 * (grid.cell_size / f.dx) ** 2) + 4,
-        facet_capacity=min(n_facets, int(6.0 * radius * dense) + 4),
+        facet_capacity=min(n_facets, int(3.0 * radius * dense) + 4),
         facet_cell_capacity=min(n_facets, int(4.0 * grid.cell_size * dense) + 4),
-        row_capacity=min(x.shape[0], int(1.5 * near.sum()) + x.shape[0] // 4),
+        row_capacity=min(x.shape[0], int(2.2 * near.sum()) + 64),
     )
 
 
