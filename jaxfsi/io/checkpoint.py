@@ -30,8 +30,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-#: version of the checkpoint layout (bump when the saved leaves or their meaning change)
-LAYOUT = 1
+#: version of the checkpoint layout (bump when the saved leaves or their meaning change).
+#: 2: a moving interface's saved lists and stage cache are those of the coming step
+#: (refreshed at the end of the step before), no longer those of the step just taken
+LAYOUT = 2
 GROUP = "checkpoint"
 
 
