@@ -18,8 +18,8 @@ and, for every macro step (at the end of the step before it, or at the start of 
 
 then takes the inner scheme's step. The refresh at the end of a step uses the state that the
 next step starts from, so the numbers are those of a refresh at its start; its stage cache
-gives the record's end-of-step interface pressure too. The interface work and impulse of a macro step are those
-of the inner scheme with the normals of that step (docs/theory.md §6).
+gives the record's end-of-step interface pressure too. The interface work and impulse of a
+macro step are those of the inner scheme with the normals of that step (docs/theory.md §6).
 
 The lists live in :attr:`CoupledState.lists`. Their buffers have fixed capacities (the
 ``search`` config's static fields); a build that overflows sets a flag that the host loop

@@ -270,7 +270,7 @@ def search_config(p: DamBreakElasticWallParams, x: np.ndarray, n_facets: int) ->
       lattice's count + 4 = 48;
     - facets per wall row: 10 at the start, 12-14 where the water meets the obstacle's foot
       (two walls of facets closer than ``dx``): ``3 radius`` of the densest wall's facets
-      + 4 = 16;
+      + 4 = 17;
     - wall rows: 318 at the start (the water against the left wall and the bottom), about
       610 once the surge wets the bottom, the obstacle and the right wall: 2.2 x the
       starting ones + 64 = 763.
