@@ -46,13 +46,21 @@ HERE = Path(__file__).resolve().parent
 
 def _time(fn, args, repeat: int) -> float:
     """Median wall time (s) of ``fn(*args)`` after a compile call."""
+    return _times(fn, args, repeat)[0]
+
+
+def _times(fn, args, repeat: int) -> tuple[float, float]:
+    """Median wall time and median process CPU time (s, all threads) of ``fn(*args)`` after a
+    compile call. On a machine shared with other work the wall time of the same program moves
+    with the load; its CPU time much less, so ratios between programs are quoted in both."""
     jax.block_until_ready(fn(*args))
-    ts = []
+    ts, cs = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
+        c, t = time.process_time(), time.perf_counter()
         jax.block_until_ready(fn(*args))
         ts.append(time.perf_counter() - t)
-    return statistics.median(ts)
+        cs.append(time.process_time() - c)
+    return statistics.median(ts), statistics.median(cs)
 
 
 def _net(fn, args, repeat: int, empty=None) -> float:
@@ -101,8 +109,8 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
 
     # the whole macro step: the host loop's compiled chunk, all rows steps
     n = CHUNK_ROWS
-    t_chunk = _time(
-        lambda: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(n), length=n), (), max(2, repeat // 10)
+    t_chunk, cpu_chunk = _times(
+        lambda: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(n), length=n), (), max(3, repeat // 6)
     )
     parts, counts = {}, {}
     now = model
@@ -182,6 +190,7 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
         "particles": int(f0.x.shape[0]),
         "solid_nodes": int(s0.u.shape[0]),
         "macro_step_s": step,
+        "macro_step_cpu_s": cpu_chunk / n,
         "part_once_s": parts,
         "per_macro_step": counts,
         "part_per_step_s": parts_per_step,
@@ -206,8 +215,9 @@ def profile_fluid(sets: dict, repeat: int) -> dict:
     mon = scene.monitor(params)
     st, _ = sim._flow_start(model, cfg, mon, f0)
     n = CHUNK_ROWS
-    t = _time(lambda: sim._flow_chunk(model, cfg, mon, st, jnp.int32(n), length=n), (), max(2, repeat // 10))
-    return {"scene": "dam-break", "overrides": sets, "particles": int(f0.x.shape[0]), "step_s": t / n}
+    t, c = _times(lambda: sim._flow_chunk(model, cfg, mon, st, jnp.int32(n), length=n), (), max(3, repeat // 6))
+    particles = int(f0.x.shape[0])
+    return {"scene": "dam-break", "overrides": sets, "particles": particles, "step_s": t / n, "step_cpu_s": c / n}
 
 
 CASES = {
@@ -242,7 +252,13 @@ def main(argv=None) -> int:
     doc = {"what": "parts of a coupled macro step, each compiled and timed alone", "cases": rows}
     if not args.smoke:
         doc["fluid_alone"] = profile_fluid(FLUID, repeat)
-        print(f"dam-break alone at dx = 4 mm: {1e3 * doc['fluid_alone']['step_s']:.3f} ms per step")
+        fa = doc["fluid_alone"]
+        print(f"dam-break alone at dx = 4 mm: {1e3 * fa['step_s']:.3f} ms per step ({1e3 * fa['step_cpu_s']:.3f} CPU)")
+        for label, r in rows.items():
+            if r["scene"] == "dam-break-elastic-wall":
+                wall, cpu = r["macro_step_s"] / fa["step_s"], r["macro_step_cpu_s"] / fa["step_cpu_s"]
+                r["over_fluid_alone"] = {"wall": wall, "cpu": cpu}
+                print(f"  {label}: {wall:.2f}x the fluid alone (wall), {cpu:.2f}x (CPU)")
     doc.update(machine=f"{os.cpu_count()} CPUs", jax_version=jax.__version__, date=time.strftime("%Y-%m-%d"))
     out = Path(args.out) if args.out else None
     if out is None:

@@ -13,6 +13,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 from jax import Array
+from jax.scipy.linalg import lu_factor, lu_solve
 
 from ..fluid.state import WallFacets
 
@@ -46,6 +47,14 @@ class InterfaceMap(eqx.Module):
         d = self.normals.shape[1]
         return jnp.zeros((n_nodes, d), dtype=f.dtype).at[self.nodes].add(f)
 
+    def load(self, free: Array, mass: Array) -> InterfaceLoad:
+        """The :class:`InterfaceLoad` of these facets on a solid with the free-dof mask
+        ``free`` (n_nodes, d) and the lumped mass ``mass`` (n_nodes, 1 or d), kg."""
+        per_pa = (self.S[:, None, None] * self.weights[:, :, None]) * self.normals[:, None, :]  # (K, n_fn, d)
+        phi = per_pa * (free / mass)[self.nodes]
+        resultant = (self.S * jnp.sum(self.weights, axis=1))[:, None] * self.normals
+        return InterfaceLoad(nodes=self.nodes, phi=phi, resultant=resultant)
+
     def facets(self, X: Array, u: Array) -> WallFacets:
         """Wall facets for the fluid in the configuration ``X + u`` (1-D: frozen normals)."""
         x = jnp.einsum("ka,kad->kd", self.weights, (X + u)[self.nodes])
@@ -73,3 +82,54 @@ def solve_multiplier(K: Array, g: Array, v_free: Array, C: Array) -> Array:
     if K.shape[0] == 1:  # one facet (1-D): the same solve without a LAPACK call per micro-step
         return rhs / A[0]
     return jnp.linalg.solve(A, rhs)
+
+
+class MultiplierSolve(eqx.Module):
+    """:func:`solve_multiplier` for a ``K`` and ``C`` that stay fixed over many solves (GC's
+    micro-steps within one macro step): ``I + diag(K) C`` is LU-factorised once, and each
+    solve is two triangular solves. ``K`` (K,), ``lu`` and ``piv`` from
+    ``jax.scipy.linalg.lu_factor`` (one facet: ``lu`` is the 1 x 1 matrix itself)."""
+
+    K: Array
+    lu: Array
+    piv: Array | None
+
+    def __call__(self, g: Array, v_free: Array) -> Array:
+        """``Lambda`` (K,), Pa, for the fluid relation's ``g`` (K,) and the solid's ``v_free`` (K,)."""
+        rhs = g - self.K * v_free
+        if self.piv is None:
+            return rhs / self.lu[0]
+        return lu_solve((self.lu, self.piv), rhs)
+
+
+def multiplier_solve(K: Array, C: Array) -> MultiplierSolve:
+    """Factorise ``I + diag(K) C`` (K x K) once for repeated :func:`solve_multiplier` solves."""
+    A = jnp.eye(K.shape[0], dtype=C.dtype) + K[:, None] * C
+    if K.shape[0] == 1:
+        return MultiplierSolve(K=K, lu=A, piv=None)
+    lu, piv = lu_factor(A)
+    return MultiplierSolve(K=K, lu=lu, piv=piv)
+
+
+class InterfaceLoad(eqx.Module):
+    """The interface pressure's action on the solid's accelerations, for a fixed interface:
+    ``M^-1 L_p Lambda`` on the free dofs, kept at the facets' own nodes instead of as a nodal
+    array (a micro-step then adds ``K x n_fn`` terms to ``a`` instead of building the load
+    over every node, masking it and dividing by the mass).
+
+    ``nodes`` (K, n_fn); ``phi`` (K, n_fn, d), m/s^2 per Pa: ``free M^-1 S_k N_a(x_k) n_k`` at
+    node ``a`` of facet ``k``; ``resultant`` (K, d), N per Pa: the sum over the nodes of
+    ``L_p e_k``, i.e. ``S_k (sum_a N_a(x_k)) n_k``.
+    """
+
+    nodes: Array
+    phi: Array
+    resultant: Array
+
+    def accel(self, a: Array, lam: Array) -> Array:
+        """``a + free M^-1 L_p lam`` (n_nodes, d) for the facet pressures ``lam`` (K,), Pa."""
+        return a.at[self.nodes].add(lam[:, None, None] * self.phi)
+
+    def force(self, lam: Array) -> Array:
+        """The resultant ``sum_nodes L_p lam`` (d,), N (clamped nodes included)."""
+        return lam @ self.resultant

@@ -78,7 +78,12 @@ def predict(model: SolidModel, s: SolidState, dt) -> Stage:
 
 def correct(model: SolidModel, s: SolidState, stage: Stage, dt, f_ext: Array) -> SolidState:
     """Finish a Newmark stage of length ``dt`` from ``s`` with the load ``f_ext`` at its end."""
-    a = stage.a_free + model.free * f_ext / model.mass()
+    return finish(s, stage, dt, stage.a_free + model.free * f_ext / model.mass())
+
+
+def finish(s: SolidState, stage: Stage, dt, a: Array) -> SolidState:
+    """Finish a Newmark stage of length ``dt`` from ``s`` with its end acceleration ``a``
+    (n_nodes, d), m/s^2, already loaded: ``v = v^n + dt/2 (a^n + a)``."""
     return SolidState(u=stage.u, v=s.v + 0.5 * dt * (s.a + a), a=a)
 
 

@@ -36,7 +36,7 @@ from jax import Array
 from ...fluid import rates as fr
 from ...solid import newmark
 from ...solid.state import SolidState
-from ..interface import solve_multiplier
+from ..interface import multiplier_solve
 from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure, newmark_operator, stage_cache
 from .base import SolidFinerScheme
 
@@ -71,18 +71,19 @@ class GC(_SolidFinerBase):
 
     def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
         itf, solid, dt_s = model.interface, model.solid, self.dt_s
-        n_nodes = st.solid.u.shape[0]
         iface, _, _ = model.slices()
         y_half, c_half = self._predictor(model, st)
         K, g = c_half.relation.K[iface], c_half.relation.g[iface]
 
+        # fixed over the micro-steps: the factorised solve and the load's action on a
+        solve, load = multiplier_solve(K, aux.C), itf.load(solid.free, solid.mass())
+
         def micro(s, _):
             pre = newmark.predict(solid, s, dt_s)
-            lam = solve_multiplier(K, g, itf.B(pre.v_free), aux.C)
-            f = itf.Lp(lam, n_nodes)
-            s1 = newmark.correct(solid, s, pre, dt_s, f)
+            lam = solve(g, itf.B(pre.v_free))
+            s1 = newmark.finish(s, pre, dt_s, load.accel(pre.a_free, lam))
             V = itf.B(s1.v)
-            return s1, (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * jnp.sum(f, axis=0))
+            return s1, (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * load.force(lam))
 
         solid1, (V, lam, w, imp) = jax.lax.scan(micro, st.solid, None, length=self.m_ratio)
         V_bar = jnp.mean(V, axis=0)
