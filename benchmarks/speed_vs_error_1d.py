@@ -11,6 +11,7 @@ Wall time: median of ``--repeats`` runs after compilation (compile time reported
 interface displacement against the exact solution (relative L2).
 
     python benchmarks/speed_vs_error_1d.py [--repeats 3] [--smoke] [--results DIR]
+    python benchmarks/speed_vs_error_1d.py --replot   # the figure again, from the JSON
 
 Writes benchmarks/results/speed_vs_error_1d.json and speed_vs_error_1d.png (``--smoke``:
 200 particles, 20 elements, 0.2 ms, the steps from the limits, same-step, MGC at m = 2 and
@@ -67,9 +68,16 @@ def case(particles, elements, t_end=None, **kw):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--replot", action="store_true", help="redraw the figure from the JSON in the results folder")
     add_options(ap)
     args = ap.parse_args(argv)
     folder = results_dir(args)
+    if args.replot:
+        import json
+
+        doc = json.loads((folder / "speed_vs_error_1d.json").read_text())
+        plot(doc["cases"], len(doc["cases"]["solid_finer"][0]["run_times_s"]), folder / "speed_vs_error_1d.png")
+        return
     repeats = 1 if args.smoke else args.repeats
     if args.smoke:
         solid_finer, fluid_finer, t_end, dt_s, dt_f = (200, 20), (200, 20), 2e-4, None, None
@@ -118,28 +126,47 @@ def main(argv=None):
         for r in rs:
             r.pop("_t"), r.pop("_u")
     write("speed_vs_error_1d", {"smoke": args.smoke, "cases": rows}, folder)
+    plot(rows, repeats, folder / "speed_vs_error_1d.png")
+
+
+def plot(rows: dict, repeats: int, path) -> None:
+    """Speed-up against m (with the ideal ``m`` and the ``0.8 m`` lines) for each case, and
+    wall time against the displacement error for every scheme."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8))
-    for ax, (name, rs) in zip(axes, rows.items()):
-        for label in dict.fromkeys(r["scheme"] for r in rs):
+    fig, axes = plt.subplots(2, 2, figsize=(12, 9.5))
+    for col, (name, rs) in enumerate(rows.items()):
+        labels = list(dict.fromkeys(r["scheme"] for r in rs))
+        color = {label: f"C{k}" for k, label in enumerate(labels)}  # one colour per scheme in both panels
+        ax = axes[0, col]
+        ms = sorted({r["m"] for r in rs})
+        ax.loglog(ms, ms, "k-", lw=1, label="ideal: m")
+        ax.loglog(ms, [0.8 * m for m in ms], "k:", lw=1, label="0.8 m")
+        for label in dict.fromkeys(r["scheme"] for r in rs[1:]):
+            pts = sorted((r["m"], r["speedup_vs_same_step"]) for r in rs if r["scheme"] == label)
+            ax.loglog(*zip(*pts), "o-", color=color[label], label=label)
+        ax.set_xlabel("step ratio m")
+        ax.set_ylabel("speed-up over same-step (wall time)")
+        ax.set_title(name.replace("_", " "))
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+        ax = axes[1, col]
+        for label in labels:
             pts = sorted((r["displacement_l2"], r["wall_time_s"], r["m"]) for r in rs if r["scheme"] == label)
             e, t, m = zip(*pts)
-            ax.loglog(np.array(e) * 100, t, "o-", label=label)
+            ax.loglog(np.array(e) * 100, t, "o-", color=color[label], label=label)
             for ei, ti, mi in pts:
                 ax.annotate(f"m={mi}", (ei * 100, ti), fontsize=7, xytext=(3, 3), textcoords="offset points")
         ax.set_xlabel("interface displacement error vs exact (%)")
         ax.set_ylabel(f"wall time (s, median of {repeats})")
-        ax.set_title(name.replace("_", " "))
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(folder / "speed_vs_error_1d.png", dpi=120)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
-
 
 if __name__ == "__main__":
     main()
