@@ -2,7 +2,7 @@
 
 One model for every run (fluid dx = 0.1 m by default: 200 particles; plate Q9 40 x 2,
 2/omega_max = 1.56e-6 s), every run with the same solid step dt_s = 0.9 x 2/omega_max:
-same-step (dt_f = dt_s) against MGC and GC with dt_f = m dt_s, m in {5, 10, 20, 40}, and MGC
+same-step (dt_f = dt_s) against MGC and GC with dt_f = m dt_s, m in {5, 10, 20, 50}, and MGC
 with m from the fluid's limit (the scene's default, m ~ 1000 at dx = 0.1).
 
 Wall time: one run after compilation (compile time apart; ``--repeats`` for a median).
@@ -76,7 +76,7 @@ def main(argv=None):
     ap.add_argument("--dx", type=float, default=0.1)
     ap.add_argument("--t-end", type=float, default=0.02)
     ap.add_argument("--repeats", type=int, default=1)
-    ap.add_argument("--ms", type=int, nargs="+", default=[5, 10, 20, 40])
+    ap.add_argument("--ms", type=int, nargs="+", default=[5, 10, 20, 50])
     ap.add_argument("--no-gc", action="store_true")
     add_options(ap)
     args = ap.parse_args(argv)
