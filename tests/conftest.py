@@ -73,6 +73,7 @@ GROUP_SECONDS = {
     "test_kernel_eos_riemann.py": 13,
     "test_benchmarks_smoke.py[seed_m1000.py]": 11,
     "test_inputs_cli.py": 11,
+    "test_interface_ops.py": 22,  # measured alone (2 tests, most of it the plate's build)
 }
 UNLISTED_S = 5
 #: files whose parametrized tests are scheduled one group per parameter set

@@ -62,3 +62,27 @@ def test_time_step_above_the_limit_is_unstable():
     """Just above l_e/c_s the explicit scheme grows without bound (the limit is sharp)."""
     u, _, _, _ = _free_vibration(1.02, 3000)
     assert not np.all(np.isfinite(u)) or np.max(np.abs(u)) > 1.0
+
+
+def test_chain_numbering_gives_the_general_passes():
+    """The bar's slice passes (``chain``) equal the gather/scatter passes of the general
+    element list: on the same bar with ``chain`` off to round-off, and on the bar with its
+    elements listed in reverse order and each element's ends swapped (lengths by |dx|)."""
+    import dataclasses
+
+    b = bar()
+    general = dataclasses.replace(b, chain=False)
+    reordered = dataclasses.replace(general, elements=b.elements[::-1, ::-1])
+    u = jnp.asarray(np.random.default_rng(1).normal(size=(51, 1))) * 1e-4
+    for other in (general, reordered):
+        np.testing.assert_allclose(b.internal_force(u), other.internal_force(u), rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(b.lumped_mass(), other.lumped_mass(), rtol=1e-14)
+        assert float(b.stored_energy(u)) == pytest.approx(float(other.stored_energy(u)), rel=1e-12)
+    np.testing.assert_allclose(b.element_stress(u), general.element_stress(u), rtol=1e-14)
+    np.testing.assert_allclose(b.element_stress(u), -reordered.element_stress(u)[::-1], rtol=1e-12)
+
+
+def test_chain_numbering_is_checked():
+    b = bar()
+    with pytest.raises(ValueError, match="chain"):
+        so.Truss1D(X=b.X, elements=b.elements[::-1], area=0.01, material=b.material, chain=True)
