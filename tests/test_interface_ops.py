@@ -34,16 +34,22 @@ def test_facet_node_load_is_the_nodal_load(plate):
     np.testing.assert_allclose(load.force(lam), jnp.sum(f, axis=0), rtol=1e-12, atol=1e-9)
 
 
-def test_factorised_solve_is_the_solve(plate):
-    """``multiplier_solve(K, C)(g, v)`` equals ``solve_multiplier(K, g, v, C)`` to 1e-12
-    relative for a 40 x 40 operator (LU) and for one facet (a division)."""
+def test_multiplier_solves_the_interface_equations(plate):
+    """``multiplier_solve(K, C)(g, v)`` (and ``solve_multiplier``) satisfy the fluid relation,
+    the solid relation and continuity together, ``(I + diag(K) C) Lambda = g - K v``, to
+    1e-12 of the right-hand side (NumPy's residual), for a 40 x 40 operator (LU) and for one
+    facet (a division); the one-shot and the factorised forms agree to 1e-14."""
     model, _ = plate
     rng = np.random.default_rng(2)
     k = model.interface.count
-    C = jnp.asarray(rng.normal(size=(k, k)) * 1e-7 + np.eye(k) * 1e-6)
-    K = jnp.asarray(rng.uniform(1e5, 2e5, size=k))
-    g, v = jnp.asarray(rng.normal(size=k) * 1e4), jnp.asarray(rng.normal(size=k))
+    C = rng.normal(size=(k, k)) * 1e-7 + np.eye(k) * 1e-6
+    K = rng.uniform(1e5, 2e5, size=k)
+    g, v = rng.normal(size=k) * 1e4, rng.normal(size=k)
     for sl in (slice(None), slice(0, 1)):
-        want = solve_multiplier(K[sl], g[sl], v[sl], C[sl, sl])
-        got = multiplier_solve(K[sl], C[sl, sl])(g[sl], v[sl])
-        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * float(jnp.max(jnp.abs(want))))
+        Ks, Cs, gs, vs = K[sl], C[sl, sl], g[sl], v[sl]
+        lam = np.asarray(multiplier_solve(jnp.asarray(Ks), jnp.asarray(Cs))(jnp.asarray(gs), jnp.asarray(vs)))
+        rhs = gs - Ks * vs
+        residual = (np.eye(len(Ks)) + Ks[:, None] * Cs) @ lam - rhs
+        assert np.max(np.abs(residual)) <= 1e-12 * np.max(np.abs(rhs))
+        once = np.asarray(solve_multiplier(*(jnp.asarray(a) for a in (Ks, gs, vs, Cs))))
+        np.testing.assert_allclose(once, lam, rtol=1e-14, atol=1e-14 * np.max(np.abs(lam)))

@@ -74,14 +74,12 @@ def solve_multiplier(K: Array, g: Array, v_free: Array, C: Array) -> Array:
     """Interface pressure from fluid relation, solid relation and velocity continuity.
 
     Fluid ``K v_fb + Lambda = g`` (seed eq. 3), solid ``B v = v_free + C Lambda`` (eq. 9),
-    continuity ``B v = v_fb`` (eq. 13) give ``(I + diag(K) C) Lambda = g - K v_free``,
-    solved with ``jnp.linalg.solve`` (K x K). Shapes: ``K, g, v_free`` (K,), ``C`` (K, K).
+    continuity ``B v = v_fb`` (eq. 13) give ``(I + diag(K) C) Lambda = g - K v_free``, solved
+    by LU (K x K; one facet: a division, no LAPACK call). Shapes: ``K, g, v_free`` (K,), ``C``
+    (K, K). For many solves with the same ``K`` and ``C``, factorise once with
+    :func:`multiplier_solve`.
     """
-    A = jnp.eye(K.shape[0], dtype=C.dtype) + K[:, None] * C
-    rhs = g - K * v_free
-    if K.shape[0] == 1:  # one facet (1-D): the same solve without a LAPACK call per micro-step
-        return rhs / A[0]
-    return jnp.linalg.solve(A, rhs)
+    return multiplier_solve(K, C)(g, v_free)
 
 
 class MultiplierSolve(eqx.Module):
