@@ -331,7 +331,7 @@ def test_free_vibration_clamped_plate():
 def test_newmark_conserves_its_algorithmic_energy(obstacle_vibration):
     """Linear solid, no load: E_alg = kin + strain - dt^2/8 a'Ma constant to round-off."""
     _, e, e0, _, _ = obstacle_vibration
-    assert np.max(np.abs(e - e0)) < 1e-12 * e0  # measured 2.5e-15 over 5086 steps
+    assert np.max(np.abs(e - e0)) < 1e-12 * e0  # measured 7.8e-15 over 5086 steps (2.5e-15 with jax.grad)
 
 
 def test_lanczos_limit_is_sharp_and_the_element_bound_conservative():
@@ -460,6 +460,43 @@ def test_internal_force_is_the_energy_gradient_and_differentiable_in_E():
     assert float(dE) == pytest.approx(-float(w) / 1e6, rel=1e-10)
     fd_nu = (tip_deflection(E, nu + 1e-5) - tip_deflection(E, nu - 1e-5)) / 2e-5
     assert float(dnu) == pytest.approx(float(fd_nu), rel=1e-6)
+
+
+@pytest.mark.parametrize("element", [so.Q9(), so.Q4()], ids=["Q9", "Q4"])
+def test_small_strain_force_from_element_stiffnesses(element):
+    """The small-strain ``internal_force`` (``(lambda K_lambda + mu K_mu) u_e`` with the rigid
+    part of ``u_e`` taken out) equals ``jax.grad`` of the stored energy on a distorted mesh;
+    a rigid translation plus an infinitesimal rotation adds nothing to it; its derivative in
+    E is ``f/E`` (``f`` is linear in E at fixed nu)."""
+    mesh = so.rectangle((0.0, 0.0), (0.3, 0.05), (5, 2), element)
+    X = mesh.X + np.stack([0.02 * np.sin(20 * mesh.X[:, 1]), 0.3 * mesh.X[:, 0] * mesh.X[:, 1]], axis=1)
+    mesh = so.Mesh2D(X=X, elements=mesh.elements, element=element, node_sets=mesh.node_sets, edge_sets=mesh.edge_sets)
+    c = so.continuum(mesh, so.SmallStrain(E=2e9, nu=0.3, rho=1000.0))
+    assert c.K_lambda.shape == (10, 2 * element.nodes_per_element, 2 * element.nodes_per_element)
+    u = jnp.asarray(np.random.default_rng(1).normal(size=c.X.shape)) * 1e-4
+    rigid = jnp.asarray([3e-3, -1e-3]) + 2e-4 * jnp.stack([-c.X[:, 1], c.X[:, 0]], axis=1)
+    svk = eqx.tree_at(lambda m: m.material, c, so.SaintVenantKirchhoff(E=2e9, nu=0.3, rho=1000.0))
+
+    @eqx.filter_jit  # one program (eagerly the checks are ~100 small compiles)
+    def forces(c, svk, u):
+        with_E = lambda E: eqx.tree_at(lambda m: m.material.E, c, E).internal_force(u)  # noqa: E731
+        return (
+            c.internal_force(u),
+            jax.grad(c.stored_energy)(u),
+            c.internal_force(u + rigid),
+            jax.jacfwd(with_E)(c.material.E),
+            svk.internal_force(u),
+            jax.grad(svk.stored_energy)(u),
+        )
+
+    f, g, f_rigid, dfdE, f_svk, g_svk = forces(c, svk, u)
+    scale = float(jnp.max(jnp.abs(g)))
+    np.testing.assert_allclose(f, g, rtol=0, atol=1e-13 * scale)  # measured 2e-16
+    np.testing.assert_allclose(f_rigid, f, rtol=0, atol=1e-12 * scale)
+    E0 = float(c.material.E)
+    np.testing.assert_allclose(dfdE, f / E0, rtol=0, atol=1e-12 * scale / E0)
+    # another material on the same mesh falls back to the gradient of its energy
+    np.testing.assert_allclose(f_svk, g_svk, rtol=1e-12)
 
 
 # -------------------------------------------------------------------------- validation

@@ -3,9 +3,10 @@
 ``Psi(u) = sum_e sum_q dV_eq psi(H_eq)`` with ``H_eq = sum_a u_a (x) dN_a/dX (X_q)`` (per unit
 depth: J/m, forces N/m, masses kg/m), ``psi`` the material's energy density at one
 quadrature point (materials.py) lifted over points and elements with ``vmap``;
-``f_int = dPsi/du`` is its ``jax.grad`` (the :class:`~jaxfsi.solid.newmark.SolidModel`
-default). The lumped mass is the row sum of the consistent mass, ``m_a = rho int N_a dV``,
-and the body load of gravity ``g`` is exactly ``m_a g`` (consistent).
+``f_int = dPsi/du`` is :meth:`Continuum2D.internal_force`: a product with the element
+stiffnesses for small strain, ``jax.grad`` of ``Psi`` otherwise. The lumped mass is the row
+sum of the consistent mass, ``m_a = rho int N_a dV``, and the body load of gravity ``g`` is
+exactly ``m_a g`` (consistent).
 
 Geometry (``dN/dX``, ``dV``) is evaluated once, at construction, from the reference nodes.
 """
@@ -19,7 +20,7 @@ import numpy as np
 from jax import Array
 
 from .elements import ElementType
-from .materials import Material
+from .materials import Material, SmallStrain
 from .mesh2d import Mesh2D
 
 
@@ -30,6 +31,12 @@ class Continuum2D(eqx.Module):
     n_en, 2) 1/m shape-function gradients at the Gauss points, ``dV`` (n_el, n_q) m^2 (per
     unit depth) Gauss weight times ``det J``, ``Nq`` (n_q, n_en) shape functions at the Gauss
     points. ``material`` carries the differentiable ``E, nu, rho``; ``element`` is static.
+
+    ``K_lambda``, ``K_mu`` (n_el, 2 n_en, 2 n_en), dimensionless (m^2 times 1/m^2, per unit depth):
+    the small-strain element stiffness per unit Lame constant, ``K_e = lambda K_lambda + mu
+    K_mu`` (geometry only; built by :func:`continuum` for a :class:`SmallStrain` material,
+    else ``None``). With them the internal force of a linear material is one batched
+    product per element instead of the gradient of the stored energy (docs/solid_2d.md).
     """
 
     X: Array
@@ -39,6 +46,8 @@ class Continuum2D(eqx.Module):
     Nq: Array
     material: Material
     element: ElementType = eqx.field(static=True)
+    K_lambda: Array | None = None
+    K_mu: Array | None = None
 
     @property
     def n_nodes(self) -> int:
@@ -47,6 +56,31 @@ class Continuum2D(eqx.Module):
     def gradients(self, u: Array) -> Array:
         """Displacement gradients ``H = du/dX`` (n_el, n_q, 2, 2) of ``u`` (n_nodes, 2)."""
         return jnp.einsum("eai,eqaj->eqij", u[self.elements], self.dNdX)
+
+    def internal_force(self, u: Array) -> Array:
+        """``f_int = dPsi/du`` (n_nodes, 2), N/m, of the displacement ``u`` (n_nodes, 2), m.
+
+        Small strain with the unit stiffnesses: ``f_e = (lambda K_lambda + mu K_mu) u_e`` per
+        element, summed into the nodes (one scatter-add). Otherwise ``jax.grad`` of
+        :meth:`stored_energy`: for Saint-Venant-Kirchhoff it measured faster than a closed-form
+        first Piola-Kirchhoff pass (docs/solid_2d.md). Equal to the gradient to rounding.
+        """
+        if not (isinstance(self.material, SmallStrain) and self.K_lambda is not None):
+            return jax.grad(self.stored_energy)(u)
+        ue = u[self.elements]  # (n_el, n_en, 2)
+        # rigid motions are K_e's kernel: taking the element's mean translation and its
+        # infinitesimal rotation about its centroid out of u_e leaves the product the same in
+        # exact arithmetic, and keeps a large rigid motion (a bent plate's elements move and
+        # turn far more than they strain) from rounding against K_e's entries (~E). Without
+        # it the energy audit of a vibrating cantilever wanders by 1.6e-13 instead of 8e-15.
+        ue = ue - jnp.mean(ue, axis=1, keepdims=True)
+        xc = self.X[self.elements] - jnp.mean(self.X[self.elements], axis=1, keepdims=True)
+        r = jnp.stack([-xc[..., 1], xc[..., 0]], axis=-1)
+        theta = jnp.sum(r * ue, axis=(1, 2)) / jnp.sum(r * r, axis=(1, 2))
+        ue = (ue - theta[:, None, None] * r).reshape(ue.shape[0], -1)
+        lam, mu = self.material.lame
+        fe = jnp.einsum("eab,eb->ea", lam * self.K_lambda + mu * self.K_mu, ue)
+        return jnp.zeros_like(u).at[self.elements].add(fe.reshape(self.elements.shape + (2,)))
 
     def element_energy(self, ue: Array, dNdX: Array, dV: Array) -> Array:
         """Stored energy (J/m) of one element: nodal ``ue`` (n_en, 2), ``dNdX`` (n_q, n_en, 2)."""
@@ -128,6 +162,9 @@ def continuum(mesh: Mesh2D, material: Material, dtype=jnp.float64) -> Continuum2
     if not np.all(row_sum > 0.0):
         a = int(np.argmin(row_sum))
         raise ValueError(f"row-sum lumped mass of node {a} is {row_sum[a]:.3g} <= 0: the mesh is too distorted")
+    K_lambda = K_mu = None
+    if isinstance(material, SmallStrain):
+        K_lambda, K_mu = (jnp.asarray(k, dtype) for k in unit_stiffnesses(dNdX, dV))
     return Continuum2D(
         X=jnp.asarray(mesh.X, dtype),
         elements=jnp.asarray(mesh.elements, jnp.int32),
@@ -136,7 +173,30 @@ def continuum(mesh: Mesh2D, material: Material, dtype=jnp.float64) -> Continuum2
         Nq=jnp.asarray(Nq, dtype),
         material=material,
         element=el,
+        K_lambda=K_lambda,
+        K_mu=K_mu,
     )
+
+
+def unit_stiffnesses(dNdX: np.ndarray, dV: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Small-strain element stiffnesses per unit Lame constant (host side, float64).
+
+    ``dNdX`` (n_el, n_q, n_en, 2), ``dV`` (n_el, n_q). With ``d_q = dtr(eps)/du_e`` and
+    ``g_q,ij = deps_ij/du_e`` (vectors of the 2 n_en element dofs, node by node):
+    ``K_lambda = sum_q dV_q d_q d_q^T`` and ``K_mu = 2 sum_q dV_q sum_ij g_q,ij g_q,ij^T``, the
+    Hessians of ``tr(eps)^2/2`` and ``eps:eps`` integrated over the element. Returns both,
+    (n_el, 2 n_en, 2 n_en).
+    """
+    n_el, n_q, n_en, _ = dNdX.shape
+    eye = np.eye(2)
+    # g[e, q, i, j, a, k] = d eps_ij / d u_ak = (delta_ki dN_aj + delta_kj dN_ai) / 2
+    g = 0.5 * (np.einsum("ki,eqaj->eqijak", eye, dNdX) + np.einsum("kj,eqai->eqijak", eye, dNdX))
+    g = g.reshape(n_el, n_q, 2, 2, 2 * n_en)
+    d = g[:, :, 0, 0] + g[:, :, 1, 1]  # d tr(eps) / du, (n_el, n_q, 2 n_en)
+    K_lambda = np.einsum("eq,eqa,eqb->eab", dV, d, d)
+    K_mu = 2.0 * np.einsum("eq,eqija,eqijb->eab", dV, g, g)
+    sym = lambda K: 0.5 * (K + np.swapaxes(K, 1, 2))  # noqa: E731  (exactly symmetric)
+    return sym(K_lambda), sym(K_mu)
 
 
 def solve_static(
