@@ -19,7 +19,9 @@ Parts, with how many times a macro step runs each:
 - ``records``        the step's energy audit (energies, works, impulses, probes)
 
 The fluid-alone step of the same tank (``dam-break`` at the same ``dx``) is timed too, as the
-yardstick of issue "the coupled step at the fluid's cost".
+yardstick of issue "the coupled step at the fluid's cost" for the elastic wall; for the
+plate (no fluid-only scene of its tank) the yardstick is its own fluid parts plus its solid
+micro-steps (``over_fluid_and_solid_parts``).
 
     python benchmarks/coupled_profile.py           # -> benchmarks/results/coupled_profile.json
     python benchmarks/coupled_profile.py --smoke   # tiny, JSON to a temporary directory
@@ -226,7 +228,12 @@ CASES = {
     "shock-1d GC m = 14": ("shock-1d", {"fluid.particles": 200, "solid.elements": 1000, "scheme": "gc", "m": 14}),
     "dam-break-elastic-wall GC (defaults)": ("dam-break-elastic-wall", {"precision": "float32"}),
     "dam-break-elastic-wall same-step": ("dam-break-elastic-wall", {"precision": "float32", "scheme": "same-step"}),
+    "hydrostatic-plate MGC m = 20 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 20}),
+    "hydrostatic-plate MGC m = 50 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 50}),
 }
+#: the plate's yardstick (issue "the coupled step at the fluid's cost"): its own fluid parts
+#: (two gradient passes, two facet relations, two flux passes) plus its solid micro-steps
+FLUID_PARTS = ("fields", "relation", "fluid_stage")
 #: the fluid-alone yardstick: the same tank, spacing and fluid options as the elastic wall's
 #: defaults (its wall state and slopes, jaxfsi/scenes/dam_break_elastic_wall.py)
 FLUID = {"fluid.dx": 0.004, "precision": "float32", "fluid.slopes": "raw", "fluid.wall_state": "particle"}
@@ -259,6 +266,11 @@ def main(argv=None) -> int:
                 wall, cpu = r["macro_step_s"] / fa["step_s"], r["macro_step_cpu_s"] / fa["step_cpu_s"]
                 r["over_fluid_alone"] = {"wall": wall, "cpu": cpu}
                 print(f"  {label}: {wall:.2f}x the fluid alone (wall), {cpu:.2f}x (CPU)")
+    for label, r in rows.items():
+        if r["scene"] == "hydrostatic-plate":
+            own = sum(r["part_per_step_s"][k] for k in (*FLUID_PARTS, "solid_micro"))
+            r["over_fluid_and_solid_parts"] = r["macro_step_s"] / own
+            print(f"  {label}: {r['over_fluid_and_solid_parts']:.2f}x its fluid parts plus its micro-steps")
     doc.update(machine=f"{os.cpu_count()} CPUs", jax_version=jax.__version__, date=time.strftime("%Y-%m-%d"))
     out = Path(args.out) if args.out else None
     if out is None:

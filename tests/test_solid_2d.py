@@ -499,6 +499,28 @@ def test_small_strain_force_from_element_stiffnesses(element):
     np.testing.assert_allclose(f_svk, g_svk, rtol=1e-12)
 
 
+def test_first_piola_field_is_the_energy_gradient_at_large_strain():
+    """``first_piola_field`` (SVK in components; small strain by the mapped gradient) equals
+    ``jax.grad`` of the energy density at displacement gradients of size 0.3, and
+    ``internal_force`` equals ``jax.grad`` of the stored energy at strains of about 30 %."""
+    rng = np.random.default_rng(2)
+    H = jnp.asarray(0.3 * rng.normal(size=(7, 9, 2, 2)))
+    mesh = so.rectangle((0.0, 0.0), (0.3, 0.05), (5, 2))
+    u = jnp.asarray(0.01 * rng.normal(size=mesh.X.shape))
+    for kind in (so.SaintVenantKirchhoff, so.SmallStrain):
+        mat = kind(E=2e9, nu=0.3, rho=1000.0)
+        c = so.continuum(mesh, mat)
+
+        @eqx.filter_jit
+        def both(mat, c, H, u):
+            grad = jax.vmap(jax.vmap(jax.grad(mat.energy_density)))(H)
+            return mat.first_piola_field(H), grad, c.internal_force(u), jax.grad(c.stored_energy)(u)
+
+        P, P_grad, f, g = both(mat, c, H, u)
+        np.testing.assert_allclose(P, P_grad, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(P_grad))))
+        np.testing.assert_allclose(f, g, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(g))))
+
+
 # -------------------------------------------------------------------------- validation
 
 

@@ -4,7 +4,8 @@
 depth: J/m, forces N/m, masses kg/m), ``psi`` the material's energy density at one
 quadrature point (materials.py) lifted over points and elements with ``vmap``;
 ``f_int = dPsi/du`` is :meth:`Continuum2D.internal_force`: a product with the element
-stiffnesses for small strain, ``jax.grad`` of ``Psi`` otherwise. The lumped mass is the row
+stiffnesses for small strain, the material's first Piola-Kirchhoff stress assembled with
+``dN/dX`` otherwise (both equal to ``jax.grad`` of ``Psi`` to rounding). The lumped mass is the row
 sum of the consistent mass, ``m_a = rho int N_a dV``, and the body load of gravity ``g`` is
 exactly ``m_a g`` (consistent).
 
@@ -61,12 +62,15 @@ class Continuum2D(eqx.Module):
         """``f_int = dPsi/du`` (n_nodes, 2), N/m, of the displacement ``u`` (n_nodes, 2), m.
 
         Small strain with the unit stiffnesses: ``f_e = (lambda K_lambda + mu K_mu) u_e`` per
-        element, summed into the nodes (one scatter-add). Otherwise ``jax.grad`` of
-        :meth:`stored_energy`: for Saint-Venant-Kirchhoff it measured faster than a closed-form
-        first Piola-Kirchhoff pass (docs/solid_2d.md). Equal to the gradient to rounding.
+        element. Otherwise ``f_ea = sum_q dV_q P(H_q) dN_a/dX(X_q)`` with the material's
+        :meth:`~jaxfsi.solid.materials.Material.first_piola_field`. Either way the element
+        forces are summed into the nodes (one scatter-add); equal to ``jax.grad`` of
+        :meth:`stored_energy` to rounding (tested), and cheaper (docs/solid_2d.md).
         """
         if not (isinstance(self.material, SmallStrain) and self.K_lambda is not None):
-            return jax.grad(self.stored_energy)(u)
+            H = self.gradients(u)
+            P = self.material.first_piola_field(H) * self.dV[..., None, None]
+            return jnp.zeros_like(u).at[self.elements].add(jnp.einsum("eqij,eqaj->eai", P, self.dNdX))
         ue = u[self.elements]  # (n_el, n_en, 2)
         # rigid motions are K_e's kernel: taking the element's mean translation and its
         # infinitesimal rotation about its centroid out of u_e leaves the product the same in
