@@ -492,7 +492,7 @@ def test_small_strain_force_from_element_stiffnesses(element):
     f, g, f_rigid, dfdE, f_svk, g_svk = forces(c, svk, u)
     scale = float(jnp.max(jnp.abs(g)))
     np.testing.assert_allclose(f, g, rtol=0, atol=1e-13 * scale)  # measured 2e-16
-    np.testing.assert_allclose(f_rigid, f, rtol=0, atol=1e-12 * scale)
+    np.testing.assert_allclose(f_rigid, f, rtol=0, atol=1e-12 * scale)  # measured 1e-15
     E0 = float(c.material.E)
     np.testing.assert_allclose(dfdE, f / E0, rtol=0, atol=1e-12 * scale / E0)
     # another material on the same mesh falls back to the gradient of its energy
@@ -517,8 +517,8 @@ def test_first_piola_field_is_the_energy_gradient_at_large_strain():
             return mat.first_piola_field(H), grad, c.internal_force(u), jax.grad(c.stored_energy)(u)
 
         P, P_grad, f, g = both(mat, c, H, u)
-        np.testing.assert_allclose(P, P_grad, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(P_grad))))
-        np.testing.assert_allclose(f, g, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(g))))
+        np.testing.assert_allclose(P, P_grad, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(P_grad))))  # measured 3e-16
+        np.testing.assert_allclose(f, g, rtol=0, atol=1e-13 * float(jnp.max(jnp.abs(g))))  # measured 2e-16
 
 
 # -------------------------------------------------------------------------- validation

@@ -199,8 +199,8 @@ def unit_stiffnesses(dNdX: np.ndarray, dV: np.ndarray) -> tuple[np.ndarray, np.n
     d = g[:, :, 0, 0] + g[:, :, 1, 1]  # d tr(eps) / du, (n_el, n_q, 2 n_en)
     K_lambda = np.einsum("eq,eqa,eqb->eab", dV, d, d)
     K_mu = 2.0 * np.einsum("eq,eqija,eqijb->eab", dV, g, g)
-    sym = lambda K: 0.5 * (K + np.swapaxes(K, 1, 2))  # noqa: E731  (exactly symmetric)
-    return sym(K_lambda), sym(K_mu)
+    # symmetric in exact arithmetic; made exactly symmetric (einsum's rounding is not)
+    return tuple(0.5 * (K + np.swapaxes(K, 1, 2)) for K in (K_lambda, K_mu))
 
 
 def solve_static(
