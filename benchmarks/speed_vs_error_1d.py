@@ -168,5 +168,6 @@ def plot(rows: dict, repeats: int, path) -> None:
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
+
 if __name__ == "__main__":
     main()

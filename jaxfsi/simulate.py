@@ -75,11 +75,6 @@ def _flow_start(model, cfg, monitor, fluid0):
     return state, flow.record(model, state, monitor)
 
 
-@jax.jit
-def _flow_lists(cfg, x, facet_x):
-    return verlet.build(cfg, x, facet_x)
-
-
 def _status(lists: verlet.NeighbourLists) -> verlet.NeighbourLists:
     """The lists' status flags and counts on the host; the buffers themselves stay on the
     device (``None`` here)."""
@@ -291,8 +286,6 @@ class FlowProgram(ChunkProgram):
     A row fails when its energy or largest speed is not finite, or its energy departs from
     the initial one by more than ``blow_up`` x (|E0| + |gravity potential|)."""
 
-    initial_builds = 1
-
     def __init__(
         self, model: flow.FlowModel, cfg: verlet.SearchConfig, fluid0: FluidState, monitor, blow_up, devices: int = 1
     ):
@@ -334,10 +327,14 @@ class FlowProgram(ChunkProgram):
     def grow(self, lists):
         self.cfg = self.cfg.grown(lists)
 
+    def _stale(self, state):
+        """``state`` with :func:`~jaxfsi.fluid.verlet.stale` lists of the current capacities:
+        the chunk's first step builds them (no list-build program of its own to compile)."""
+        return eqx.tree_at(lambda s: s.lists, state, verlet.stale(self.cfg, state.fluid.x, self.model.walls.rigid.x))
+
     def regrow(self, state, lists):
         self.grow(lists)
-        fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-        return eqx.tree_at(lambda s: s.lists, state, fresh)
+        return self._stale(state)
 
     def host_values(self) -> dict:
         return {"e0": self.e0, "scale": self.scale, "capacities": capacities(self.cfg)}
@@ -346,8 +343,7 @@ class FlowProgram(ChunkProgram):
         self.e0, self.scale = float(host["e0"]), float(host["scale"])
         if host["capacities"] != capacities(self.cfg):
             self.cfg = with_capacities(self.cfg, host["capacities"])
-            fresh = _flow_lists(self.cfg, state.fluid.x, self.model.walls.rigid.x)
-            state = eqx.tree_at(lambda s: s.lists, state, fresh)
+            state = self._stale(state)
         return state
 
 

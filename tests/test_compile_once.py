@@ -129,7 +129,10 @@ def _cli(tmp_path, cache, *extra):
     return json.loads((out / "summary.json").read_text()), p.stderr
 
 
-def test_persistent_cache_second_process_hits(tmp_path):
+def test_persistent_cache_second_process_hits_and_the_off_switches(tmp_path):
+    """A second process hits the cache; off by the environment (checked in a bare process:
+    the switch is read before anything compiles), off by the flag, and a directory that
+    cannot be written: one warning line, the run goes on. The results never depend on it."""
     cache = tmp_path / "xla"
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -139,19 +142,19 @@ def test_persistent_cache_second_process_hits(tmp_path):
     assert b["compile_cache"] == "hit"
     # measured: 6-9 s cold, 0.3-0.6 s from the cache on a 2-core CPU
     assert b["compile_time_s"] < 0.5 * a["compile_time_s"]
-    assert b["errors"] == a["errors"]  # the results do not depend on the cache
+    assert b["errors"] == a["errors"]
 
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["JAXFSI_CACHE_DIR"] = "off"
+    probe = "from jaxfsi.compilation import cache_enabled, enable_cache; print(enable_cache(), cache_enabled())"
+    p = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env)
+    assert p.returncode == 0 and p.stdout.split() == ["off", "False"], p.stderr
 
-def test_cache_off_and_unwritable_cache(tmp_path):
-    runs = tmp_path / "runs"
-    runs.mkdir()
-    off, _ = _cli(runs, "off")
-    assert off["compile_cache"] == "off"
     blocker = tmp_path / "a-file"
     blocker.write_text("not a directory")
     bad, err = _cli(runs, blocker / "xla")
     assert bad["compile_cache"] == "off"
     assert err.count("compilation cache off") == 1 and str(blocker) in err
-    assert bad["errors"] == off["errors"]
+    assert bad["errors"] == a["errors"]
     flag, _ = _cli(runs, tmp_path / "unused", "--no-cache")
     assert flag["compile_cache"] == "off" and not (tmp_path / "unused").exists()

@@ -31,7 +31,7 @@ def test_list_reuse_and_reallocation_change_nothing():
     every = dataclasses.replace(moving, fluid=dataclasses.replace(moving.fluid, skin=0.0))
     a = _run(every, lambda cfg: dataclasses.replace(cfg, capacity=8, facet_capacity=2))
     b = _run(moving)
-    assert a.builds == 61 and b.builds < a.builds
+    assert a.builds == 60 and b.builds < a.builds  # one per step: the run starts from stale lists
     assert a.reallocations >= 1 and a.cfg.capacity > 8
     assert b.reallocations == 0
     np.testing.assert_allclose(np.asarray(b.state.fluid.x), np.asarray(a.state.fluid.x), rtol=0, atol=1e-12)

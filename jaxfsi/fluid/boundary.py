@@ -104,5 +104,6 @@ def rk2_step(
     def stage_k(k, y):  # k = 0: y = Y^n, returns the mid-point; k = 1: y = mid-point, returns Y^{n+1}
         return fr.advance(y0, stage_rates(model, nbr, walls, y, slots)[0], jnp.where(k == 0, 0.5, 1.0) * dt)
 
-    # one traced copy of the stage (a loop of two) instead of two: half the program to compile
-    return padding.trim_state(jax.lax.fori_loop(0, 2, stage_k, y0), n)
+    # one traced copy of the stage (a loop of two) instead of two: half the program to compile;
+    # rematerialised in reverse mode (the loop saves each stage's input, not its intermediates)
+    return padding.trim_state(jax.lax.fori_loop(0, 2, jax.checkpoint(stage_k), y0), n)

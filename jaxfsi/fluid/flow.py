@@ -68,7 +68,9 @@ def record(model: FlowModel, s: FlowState, monitor: Callable | None = None) -> F
 
 
 def init(model: FlowModel, cfg: verlet.SearchConfig, fluid: FluidState) -> FlowState:
-    lists = verlet.build(cfg, fluid.x, model.walls.rigid.x)
+    """The state at t = 0 with :func:`~jaxfsi.fluid.verlet.stale` lists: the first
+    :func:`step` builds them."""
+    lists = verlet.stale(cfg, fluid.x, model.walls.rigid.x)
     return FlowState(fluid=fluid, lists=lists, t=jnp.zeros((), fluid.x.dtype), n=jnp.zeros((), jnp.int32))
 
 

@@ -71,13 +71,25 @@ def _slot_pair(model: SPHALE, xc: list[Array], nbr: Neighbours, s):
     return j, rel, r, inv_r, g
 
 
-def _over_slots(nbr: Neighbours, body, init):
-    """Accumulate ``body(s, acc)`` over the neighbour slots.
+def _over_slots(nbr: Neighbours, terms, init):
+    """``init + sum_s terms(s)`` over the neighbour slots (``terms(s)``: a pytree like ``init``).
 
     A loop over slots keeps every temporary at (N,) and lets XLA fuse one slot's whole pair
     physics; the vectorised (S, N) form was 2x slower in 1-D (XLA duplicated the face
     reconstruction into each consumer) and falls out of cache in 2-D (performance notes).
+
+    ``terms`` is rematerialised in reverse mode (``jax.checkpoint``): the loop saves the slot
+    index only, not the dozens of (N,) intermediates of every slot's pair physics, and the
+    backward pass recomputes them. No effect on a forward or ``jvp`` program. Measured,
+    reverse mode through one RK2 step of the dam break at dx = 0.02 m (float64, with the
+    stage rematerialised too, :func:`jaxfsi.fluid.boundary.rk2_step`): XLA temporaries
+    14.3 -> 0.86 MB, 19.6 -> 17.4 ms per gradient, the same compile time (docs/gradients.md).
     """
+    terms = jax.checkpoint(terms)
+
+    def body(s, acc):
+        return jax.tree.map(jnp.add, acc, terms(s))
+
     return jax.lax.fori_loop(0, nbr.slots, body, init)
 
 
@@ -100,23 +112,18 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     )
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
-    def body(s, acc):
-        deficit, grad_p, grad_v, b_sym = acc
+    def terms(s):
         j, rel, _, _, g = _slot_pair(model, xc, nbr, s)
         wg = omega[j] * g
         gw = [wg * c for c in rel]  # omega_j grad_i W_ij (points to j)
         dp = p[j] - p
-        deficit = tuple(deficit[a] + gw[a] for a in range(d))
-        grad_p = tuple(grad_p[a] + dp * gw[a] for a in range(d))
         dv = [vc[a][j] - vc[a] for a in range(d)]
-        grad_v = tuple(grad_v[a * d + b] + dv[a] * gw[b] for a in range(d) for b in range(d))
-        if tensor:
-            b_sym = tuple(b_sym[k] + gw[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
-        return deficit, grad_p, grad_v, b_sym
+        b_sym = tuple(gw[a] * rel[b] for a, b in pairs_ab) if tensor else ()
+        return tuple(gw), tuple(dp * c for c in gw), tuple(dv[a] * gw[b] for a in range(d) for b in range(d)), b_sym
 
     zero = jnp.zeros(n, dtype=state.x.dtype)
     init = ((zero,) * d, (zero,) * d, (zero,) * (d * d), (zero,) * (len(pairs_ab) if tensor else 0))
-    deficit, grad_p, grad_v, b_sym = _over_slots(nbr, body, init)
+    deficit, grad_p, grad_v, b_sym = _over_slots(nbr, terms, init)
     grad_p = jnp.stack(grad_p, axis=1)
     grad_v = jnp.stack(grad_v, axis=1).reshape(n, d, d)
     b = None
@@ -193,16 +200,16 @@ def _tensor(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array) -> A
     xr = [c[rows] for c in xc]
     pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
 
-    def body(s, acc):
+    def terms(s):
         j = sub.idx[s]
         rel = [xc[a][j] - xr[a] for a in range(d)]
         sq = sum(c * c for c in rel)
         r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # NaN-safe at r = 0
         g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * state.omega[j]
-        return tuple(acc[k] + g * rel[a] * rel[b] for k, (a, b) in enumerate(pairs_ab))
+        return tuple(g * rel[a] * rel[b] for a, b in pairs_ab)
 
     zero = jnp.zeros(rows.shape[0], state.x.dtype)
-    entry = dict(zip(pairs_ab, _over_slots(sub, body, (zero,) * len(pairs_ab))))
+    entry = dict(zip(pairs_ab, _over_slots(sub, terms, (zero,) * len(pairs_ab))))
     return jnp.stack([jnp.stack([entry[min(a, b), max(a, b)] for b in range(d)], -1) for a in range(d)], -2)
 
 
@@ -250,8 +257,7 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
     gp = _columns(grad_p)
     gv = [[grad_v[:, a, b] for b in range(d)] for a in range(d)]
 
-    def body(s, acc):
-        dmass, dmv = acc
+    def terms(s):
         j, rel, r, inv_r, g = _slot_pair(model, xc, nbr, s)
         v_j = [c[j] for c in vc]
         p_j, z_j = p[j], z[j]
@@ -282,11 +288,13 @@ def _pair_flux(model: SPHALE, state: FluidState, fields: ParticleFields, nbr: Ne
             rho_e = 0.5 * (rho + rho_j) + (p_e - 0.5 * (p + p_j)) * (q * q[j])  # q = 1/c
             flux = rho_e * (u_e - u_bar) * r  # rho_E (u_E - u_bar) (e . grad W)/G
             mom = [mom[a] + flux * ((u_e - u_mean) * e[a] + v_mean[a]) for a in range(d)]
-            dmass = dmass - w2 * flux
-        return dmass, tuple(dmv[a] - w2 * mom[a] for a in range(d))
+            dmass = -w2 * flux
+        else:
+            dmass = jnp.zeros_like(w2)
+        return dmass, tuple(-w2 * mom[a] for a in range(d))
 
     zero = jnp.zeros(n, dtype=state.x.dtype)
-    dmass, dmv = _over_slots(nbr, body, (zero, (zero,) * d))
+    dmass, dmv = _over_slots(nbr, terms, (zero, (zero,) * d))
     # sum_j omega_j 2 p_E grad W = 2 p_i d_i + sum_j omega_j 2 (p_E - p_i) grad W: the
     # correction acts on the gradient part only (jaxfsi/fluid/correction.py)
     dmv = fix(jnp.stack(dmv, axis=1))

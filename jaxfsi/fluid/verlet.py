@@ -137,6 +137,17 @@ def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
     )
 
 
+def stale(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
+    """Lists of the right shapes that :func:`refresh` always rebuilds (their reference
+    positions are infinitely far): the state a run starts from, so that the first step's
+    rebuild is the one build, and a program that starts a run needs no list build of its own
+    (the step already holds one). Empty, no flags set, no builds counted."""
+    shapes = jax.eval_shape(build, cfg, x, facet_x)
+    empty = jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), shapes)
+    far = jnp.full(x.shape, jnp.inf, x.dtype), jnp.full(facet_x.shape, jnp.inf, facet_x.dtype)
+    return eqx.tree_at(lambda t: (t.x_ref, t.facet_ref), empty, far)
+
+
 def _merge(old: NeighbourLists, new: NeighbourLists) -> NeighbourLists:
     """``new`` lists with the flags accumulated over ``old``'s."""
     return NeighbourLists(
