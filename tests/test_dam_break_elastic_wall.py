@@ -15,10 +15,11 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from jaxfsi.hostloop import CHUNK_ROWS
 from jaxfsi.runner import energy_series
 from jaxfsi.scenes import dam_break_elastic_wall as dbw
 from jaxfsi.scenes.params import Precision
-from jaxfsi.simulate import simulate
+from jaxfsi.simulate import _coupled_chunk, simulate
 
 COARSE = dbw.DamBreakElasticWallParams(
     fluid=dbw.WallFluidParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.03, snapshots=0
@@ -117,7 +118,8 @@ def test_refresh_at_the_step_end_equals_a_refresh_at_the_step_start(reused):
     three steps written the other way round, refresh first and then the inner step, from
     the same state (float64, relative to each field's largest value; measured 1e-14 over
     1,500 steps at this spacing)."""
-    model, scheme, out = reused
+    model, _, out = reused
+    scheme = out.scheme  # the capacities the state's lists were built with
 
     @jax.jit
     def start_first(st):
@@ -127,10 +129,12 @@ def test_refresh_at_the_step_end_equals_a_refresh_at_the_step_start(reused):
         new, _ = scheme.inner.step(now, scheme.inner.prepare(now), start)
         return dataclasses.replace(new, lists=lists)
 
-    end_first = jax.jit(lambda st: scheme.step(model, None, st)[0])
-    a = b = out.state
+    # the other way is the run's own compiled chunk (three rows of it): nothing to compile
+    b = _coupled_chunk(model, scheme, None, out.state, jnp.int32(3), length=CHUNK_ROWS)[0]
+    assert int(b.n) == int(out.state.n) + 3
+    a = out.state
     for _ in range(3):
-        a, b = start_first(a), end_first(b)
+        a = start_first(a)
     for get in (lambda s: s.fluid.x, lambda s: s.fluid.v, lambda s: s.fluid.omega, lambda s: s.solid.u):
         x, y = np.asarray(get(a)), np.asarray(get(b))
         np.testing.assert_allclose(y, x, rtol=0, atol=1e-12 * float(np.max(np.abs(x))))
