@@ -8,7 +8,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from jaxfsi.fluid import boundary, flow, padding
+from jaxfsi.fluid import boundary, padding, verlet
 from jaxfsi.fluid.eos import LinearEOS, TaitEOS
 from jaxfsi.scenes import still_tank
 from jaxfsi.scenes.params import Precision
@@ -44,7 +44,7 @@ def test_hydrostatic_pressure_solves_dp_dz_rho_g():
 def _initial_acceleration(p):
     """Accelerations / g (N, 2) of the still tank's initial lattice, and its rows, columns."""
     model, cfg, f0 = still_tank.build(p)
-    lists = flow.init(model, cfg, f0).lists
+    lists = verlet.build(cfg, f0.x, model.walls.rigid.x)
     y = padding.pad_state(f0, padding.width(lists.pairs))
     rates, _, _ = boundary.stage_rates(model.fluid, lists.pairs, model.walls, y, lists.facets)
     n = f0.x.shape[0]
