@@ -43,6 +43,30 @@ TARGETS = {
 }
 
 
+#: why a scene's cold compile stays above its target (what the measurements of
+#: docs/compilation.md found); printed with the largest parts of each miss
+WHY = {
+    "shock-1d": "the chunk is 182 fused kernels (and 122 copies) and the start 74; XLA CPU emits and LLVM-compiles each kernel "
+    "(about 10-20 ms apiece on 2 cores); compile-for-speed flags cost 2-5x in stepping",
+    "still-tank": "the 2-D fluid chunk (369 fused kernels at dx = 0.02 m: the RK2 stage traced once, the list rebuild, walls "
+    "and near-wall corrections) is most of it; the start no longer builds lists",
+    "dam-break": "as still-tank: the 2-D fluid chunk",
+    "hydrostatic-plate": "the coupled chunk, the MGC start (the solid's response), and the scene build's "
+    "one-off programs (the two fixed list builds, the solid's stability limit, the static reference solve)",
+    "dam-break-elastic-wall": "the coupled chunk with moving lists and interface (~7,400 StableHLO ops) and "
+    "the start (lists, stage cache, the GC operator)",
+}
+
+
+def what_is_left(name: str, by_function: dict[str, float], cold: float, target: float) -> str | None:
+    """``None`` where the target is met, else the miss, its three largest parts and why."""
+    if cold <= target:
+        return None
+    top = sorted(by_function.items(), key=lambda kv: -kv[1])[:3]
+    parts = ", ".join(f"{k} {v:.1f} s" for k, v in top)
+    return f"{cold - target:.1f} s over the {target:g} s target; largest parts: {parts}. Why: {WHY[name]}"
+
+
 def hlo_ops(name: str, params) -> int:
     """StableHLO ops of the scene's compiled step chunk (lines that define a value)."""
     import jax.numpy as jnp
@@ -150,6 +174,7 @@ def main(argv=None) -> int:
             "target_cold_s": target,
             "cold_target_met": cold["compile_time_s"] <= target,
             "warm_target_met": warm["compile_time_s"] <= 2.0,
+            "cold_miss": what_is_left(name, cold["compile_by_function_s"], cold["compile_time_s"], target),
         }
         print(
             f"{name:24s} cold {cold['compile_time_s']:6.1f} s  warm {warm['compile_time_s']:5.2f} s"
