@@ -46,10 +46,10 @@ TARGETS = {
 #: why a scene's cold compile stays above its target (what the measurements of
 #: docs/compilation.md found); printed with the largest parts of each miss
 WHY = {
-    "shock-1d": "the chunk is 182 fused kernels (and 122 copies) and the start 74; XLA CPU emits and LLVM-compiles each kernel "
-    "(about 10-20 ms apiece on 2 cores); compile-for-speed flags cost 2-5x in stepping",
-    "still-tank": "the 2-D fluid chunk (369 fused kernels at dx = 0.02 m: the RK2 stage traced once, the list rebuild, walls "
-    "and near-wall corrections) is most of it; the start no longer builds lists",
+    "shock-1d": "the chunk is 182 fused kernels (and 122 copies) and the start 74; XLA CPU emits and "
+    "LLVM-compiles each kernel (about 10-20 ms apiece on 2 cores); compile-for-speed flags cost 2-5x in stepping",
+    "still-tank": "the 2-D fluid chunk (369 fused kernels at dx = 0.02 m: the RK2 stage traced once, the "
+    "list rebuild, walls and near-wall corrections) is most of it; the start no longer builds lists",
     "dam-break": "as still-tank: the 2-D fluid chunk",
     "hydrostatic-plate": "the coupled chunk, the MGC start (the solid's response), and the scene build's "
     "one-off programs (the two fixed list builds, the solid's stability limit, the static reference solve)",
