@@ -2,7 +2,7 @@
 (:func:`jaxfsi.hostloop.run_chunks`).
 
 Compiled once per structure: the chunk, the start (``prepare`` + ``init`` + the initial
-record, one program) and the list rebuild are module-level ``jax.jit`` functions whose
+record, one program) and the coupled runs' list rebuild are module-level ``jax.jit`` functions whose
 arguments are the model, the scheme (or search configuration) and the state. Their array
 leaves (moduli, densities, sound speed, loads, time steps) are traced; their static fields
 (step ratio ``m``, list capacities, counts through the array shapes, dtype) and the chunk

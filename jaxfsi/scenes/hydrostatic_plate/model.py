@@ -29,10 +29,14 @@ from .params import FluidParams, HydrostaticPlateParams
 from .plate import plate_mesh, solid_model
 from .steps import dtype_of
 
-#: the list builders compiled as one program each (run eagerly, op by op, they compile every
-#: operation apart: ~10x slower)
-_build = jax.jit(cells.build, static_argnames=("capacity", "cell_capacity"))
-_build_cross = jax.jit(cells.build_cross, static_argnames=("capacity", "cell_capacity"))
+
+@functools.partial(jax.jit, static_argnames=("capacity", "cell_capacity", "facet_capacity", "facet_cell_capacity"))
+def _build(x, facet_x, grid, radius, capacity, cell_capacity, facet_capacity, facet_cell_capacity):
+    """Both fixed lists (particle-particle, particle-facet) as one compiled program: run
+    eagerly, op by op, they compile every operation apart (~10x slower); one program
+    instead of one each saves a compile's fixed cost."""
+    pairs = cells.build(x, grid, radius, capacity, cell_capacity)
+    return pairs, cells.build_cross(x, facet_x, grid, radius, facet_capacity, facet_cell_capacity)
 
 
 def _trimmed(search: cells.NeighbourSearch, what: str):
@@ -126,14 +130,13 @@ def _build_structure(p: HydrostaticPlateParams) -> Structure:
     grid = cells.make_grid([-margin, -s.thickness - margin], [w + margin, top + margin], radius)
     area = math.pi * (radius / f.dx) ** 2
     per_cell = int(2.0 * (grid.cell_size / f.dx) ** 2) + 4
-    pairs = _build(x_dev, grid, radius, int(2.0 * area) + 8, per_cell)
-    idx, mask = _trimmed(pairs, "particle neighbour")
     facet_x = concat_facets(WallFacets(x=centres, n=-n_out, s=length), rigid).x
     n_facets = facet_x.shape[0]
     dense = max(s.facets_per_edge / (s.span / s.nx), 1.0 / f.dx)  # facets per metre
     fcap = min(n_facets, int(6.0 * radius * dense) + 8)
     fcell = min(n_facets, int(4.0 * grid.cell_size * dense) + 8)
-    cross = _build_cross(x_dev, facet_x, grid, radius, fcap, fcell)
+    pairs, cross = _build(x_dev, facet_x, grid, radius, int(2.0 * area) + 8, per_cell, fcap, fcell)
+    idx, mask = _trimmed(pairs, "particle neighbour")
     fidx, fmask = _trimmed(cross, "particle-facet")
     return Structure(
         x=x,
