@@ -23,57 +23,51 @@ jax.config.update("jax_enable_x64", True)
 #: fixtures and the programs its tests compile stay in one worker), except the files in
 #: :data:`SPLIT`, one group per parameter (the benchmarks' smoke runs, each in its own
 #: process, and the notebooks: nothing to share, and together each is a long file). Their
-#: measured seconds on 2 cores (``--durations``, summed per group) order the groups longest
-#: first, so that neither worker is left with a long group at the end (longest-processing-time
-#: scheduling). Measured in one run of the whole suite (348 tests, 2,715 s of tests; the two
-#: partition groups measured on their own); the groups under 10 s are not listed and count
-#: :data:`UNLISTED_S` (a new one: measure it).
+#: measured seconds on 2 cores (``JAXFSI_TEST_PROFILE``, summed per group) order the groups
+#: longest first, so that neither worker is left with a long group at the end
+#: (longest-processing-time scheduling). Measured in one run of the whole suite on a quiet
+#: machine (2026-12-18: 369 tests, 2,308 s of tests, 19 min 49 s); the groups under 10 s are
+#: not listed and count :data:`UNLISTED_S` (a new one: measure it).
 GROUP_SECONDS = {
-    "test_multistep.py": 300,
-    "test_compile_once.py": 286,
-    "test_gradients_1d.py": 219,
-    "test_gradients_2d.py": 202,
-    "test_fluid_2d_runs.py": 186,
-    "test_dam_break_elastic_wall.py": 113,
-    "test_notebooks.py[04_identify_plate.ipynb]": 89,
-    "test_padding.py": 88,
-    "test_hydrostatic_plate.py": 79,
-    "test_shock_1d.py": 75,
-    "test_benchmarks_smoke.py[gradients.py]": 75,
-    "test_solid_2d.py": 73,
-    "test_identify_starts.py": 68,
-    "test_cells.py": 68,
-    "test_benchmarks_smoke.py[fluid_2d.py]": 66,
-    "test_io_run.py": 58,
-    "test_sweep.py": 55,
-    "test_partition.py": 50,
-    "test_notebooks.py[03_identify_1d.ipynb]": 49,
-    "test_notebooks.py[06_sweep.ipynb]": 46,
+    "test_multistep.py": 255,
+    "test_compile_once.py": 219,
+    "test_fluid_2d_runs.py": 183,
+    "test_gradients_1d.py": 179,
+    "test_gradients_2d.py": 147,
+    "test_padding.py": 100,
+    "test_dam_break_elastic_wall.py": 97,
+    "test_benchmarks_smoke.py[fluid_2d.py]": 84,
+    "test_notebooks.py[04_identify_plate.ipynb]": 82,
+    "test_hydrostatic_plate.py": 70,
+    "test_solid_2d.py": 66,
+    "test_wall_cavity.py": 55,
+    "test_shock_1d.py": 50,
+    "test_benchmarks_smoke.py[gradients.py]": 47,
+    "test_identify_starts.py": 45,
     "test_benchmarks_smoke.py[partition_2d.py]": 45,
-    "test_resume.py": 44,
-    "test_notebooks.py[02_multistep.ipynb]": 43,
-    "test_identify.py": 39,
-    "test_coupled_2d_io.py": 36,
-    # the next two from the suite run that added them (359 tests, 3,510 s of tests)
-    "test_wall_cavity.py": 66,
-    "test_notebooks.py[05_elastic_wall.ipynb]": 11,
-    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 31,
-    "test_benchmarks_smoke.py[speed_vs_error_2d.py]": 30,
-    "test_benchmarks_smoke.py[dam_break_resolution.py]": 28,
-    "test_benchmarks_smoke.py[compile_times.py]": 27,
-    "test_scenes_2d_io.py": 27,
-    "test_benchmarks_smoke.py[sweep_throughput.py]": 25,
-    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 23,
-    "test_fluid_2d.py": 22,
-    "test_benchmarks_smoke.py[coupled_profile.py]": 22,
-    "test_benchmarks_smoke.py[hard_cases_1d.py]": 20,
-    "test_fluid_1d.py": 18,
-    "test_benchmarks_smoke.py[convergence_1d.py]": 13,
-    "test_benchmarks_smoke.py[shock_1d.py]": 13,
-    "test_kernel_eos_riemann.py": 13,
-    "test_benchmarks_smoke.py[seed_m1000.py]": 11,
-    "test_inputs_cli.py": 11,
-    "test_interface_ops.py": 22,  # measured alone (2 tests, most of it the plate's build)
+    "test_partition.py": 45,
+    "test_io_run.py": 44,
+    "test_cells.py": 41,
+    "test_sweep.py": 39,
+    "test_still_water.py": 34,
+    "test_resume.py": 33,
+    "test_notebooks.py[02_multistep.ipynb]": 25,
+    "test_benchmarks_smoke.py[dam_break_resolution.py]": 24,
+    "test_notebooks.py[06_sweep.ipynb]": 23,
+    "test_notebooks.py[03_identify_1d.ipynb]": 23,
+    "test_scenes_2d_io.py": 23,
+    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 20,
+    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 19,
+    "test_benchmarks_smoke.py[compile_times.py]": 19,
+    "test_benchmarks_smoke.py[speed_vs_error_2d.py]": 19,
+    "test_identify.py": 16,
+    "test_benchmarks_smoke.py[sweep_throughput.py]": 15,
+    "test_benchmarks_smoke.py[coupled_profile.py]": 14,
+    "test_benchmarks_smoke.py[hard_cases_1d.py]": 13,
+    "test_fluid_1d.py": 12,
+    "test_benchmarks_smoke.py[convergence_1d.py]": 11,
+    "test_fluid_2d.py": 10,
+    "test_coupled_2d_io.py": 10,
 }
 UNLISTED_S = 5
 #: files whose parametrized tests are scheduled one group per parameter set
