@@ -101,8 +101,6 @@ class ChunkProgram(abc.ABC):
         those values describe."""
         return state
 
-    initial_builds: int = 0  # list builds done by ``start``
-
 
 @dataclasses.dataclass(frozen=True)
 class Restart:
@@ -216,7 +214,7 @@ def run_chunks(
         else:
             state = restart.state(program.restore(state, restart.host))
             parts = []
-        done, builds, kept = first, program.initial_builds, 0
+        done, builds, kept = first, 0, 0
         wall, rerun = 0.0, 0.0
         bar = Progress(steps - first, label=label, enabled=progress)
         try:
