@@ -230,6 +230,9 @@ CASES = {
     "dam-break-elastic-wall same-step": ("dam-break-elastic-wall", {"precision": "float32", "scheme": "same-step"}),
     "hydrostatic-plate MGC m = 20 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 20}),
     "hydrostatic-plate MGC m = 50 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 50}),
+    # a size where the fluid's work, not the step's fixed cost, is most of a step
+    "hydrostatic-plate MGC m = 20 (dx = 0.025)": ("hydrostatic-plate", {"fluid.dx": 0.025, "m": 20}),
+    "hydrostatic-plate MGC m = 50 (dx = 0.025)": ("hydrostatic-plate", {"fluid.dx": 0.025, "m": 50}),
 }
 #: the plate's yardstick (issue "the coupled step at the fluid's cost"): its own fluid parts
 #: (two gradient passes, two facet relations, two flux passes) plus its solid micro-steps
