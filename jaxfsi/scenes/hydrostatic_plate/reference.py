@@ -7,6 +7,7 @@ from __future__ import annotations
 import functools
 import warnings
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -34,13 +35,20 @@ def _static(depth, rho0, g, span, thickness, rho, E, nu, nx, ny, facets_per_edge
     )
     mesh, model = solid_model(p)
     wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(facets_per_edge))
-    _, n_out, length = wet.geometry(model.mesh.X)
-    itf = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length, s_fluid=length)
-    q = jnp.full(itf.count, rho0 * g * depth)
-    f_ext = itf.Lp(q, mesh.n_nodes) + model.f_body
+    f_ext = _load(wet, model.mesh.X, model.f_body, rho0 * g * depth)
     u = so.solve_static(model.mesh, model.free, f_ext)
     mid, top = float(u[_midspan_node(mesh, "centre"), 1]), float(u[_midspan_node(mesh, "top"), 1])
     return mid, top, float(model.mesh.stored_energy(u))
+
+
+@jax.jit
+def _load(wet, X, f_body, pressure):
+    """The static load (n_nodes, 2), N/m: the pressure ``pressure`` (Pa) on the wet edge
+    through the interface's consistent ``L_p``, plus the self-weight ``f_body``. One compiled
+    program (op by op, its 28 operations compiled apart: about 1.3 s of a cold run)."""
+    _, n_out, length = wet.geometry(X)
+    itf = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length, s_fluid=length)
+    return itf.Lp(jnp.full(itf.count, pressure, X.dtype), X.shape[0]) + f_body
 
 
 def static_deflection(p: HydrostaticPlateParams) -> tuple[float, float]:
