@@ -38,7 +38,7 @@ GROUP_SECONDS = {
     "test_dam_break_elastic_wall.py": 97,
     "test_benchmarks_smoke.py[fluid_2d.py]": 84,
     "test_notebooks.py[04_identify_plate.ipynb]": 82,
-    "test_hydrostatic_plate.py": 70,
+    "test_hydrostatic_plate.py": 80,
     "test_solid_2d.py": 66,
     "test_wall_cavity.py": 55,
     "test_shock_1d.py": 50,

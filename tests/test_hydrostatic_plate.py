@@ -13,10 +13,13 @@ import pytest
 
 from jaxfsi.runner import energy_series
 from jaxfsi.scenes import hydrostatic_plate as hp
+from jaxfsi.scenes.tank_2d import SlopeKind, WallStateKind
 from jaxfsi.simulate import simulate
 
 #: coarse fluid for the tests
 COARSE = hp.FluidParams(dx=0.1)
+#: the same with the seed's near-wall options (before docs/theory.md §1.13)
+SEED_NEAR_WALL = dataclasses.replace(COARSE, wall_state=WallStateKind.PARTICLE, slopes=SlopeKind.RAW)
 #: the window of the scheme comparison (same-step at dt_s = 1.4e-6 s is the expensive run:
 #: 1422 steps). Measured at 2 ms / 4 ms: time means 0.12 % / 0.07 % apart, series 2.3e-5 /
 #: 3.7e-5 apart, the same energy figures (they are set in the first steps)
@@ -40,18 +43,26 @@ def run(coarse, params):
 
 @pytest.fixture(scope="module")
 def long_mgc(coarse):
-    """MGC with m from both stability limits (m ~ 1000 at dx = 0.1), 40 ms."""
-    p = hp.HydrostaticPlateParams(fluid=COARSE, t_end=0.04)
+    """MGC with m from both stability limits (m ~ 1000 at dx = 0.1), 1 s: six of the
+    column's acoustic periods 4H/c0 = 0.16 s, so that the time mean over its second half is a
+    mean over the column's oscillation (a window of a few ms is not: it samples it)."""
+    p = hp.HydrostaticPlateParams(fluid=COARSE, t_end=1.0, snapshots=0)
     out, model, scheme = run(coarse, p)
     return p, out, model, scheme
 
 
 @pytest.fixture(scope="module")
-def pair(coarse):
-    """Same-step and MGC m = 20 at the same solid step over the same short window."""
-    base = hp.HydrostaticPlateParams(fluid=COARSE, t_end=T_COMPARE, mean_from=0.0)
-    ss = run(coarse, dataclasses.replace(base, scheme=hp.SchemeKind.SAME_STEP))
-    mgc = run(coarse, dataclasses.replace(base, scheme=hp.SchemeKind.MGC, m=20, dt_s=float(ss[2].dt_s)))
+def pair():
+    """Same-step and MGC m = 20 at the same solid step over the same short window, with the
+    seed's near-wall options (particle wall state, raw slopes): these tests are of the
+    coupling schemes' energy, and the tanks' hydrostatic wall state does work of its own
+    (docs/theory.md §1.11: with it the same-step total less its interface energy rises by
+    1.46e-4 J at step 68, with the wall-rows slopes alone by 0; the 1 s MGC run of
+    ``long_mgc``, with the scene's defaults, never rises)."""
+    base = hp.HydrostaticPlateParams(fluid=SEED_NEAR_WALL, t_end=T_COMPARE, mean_from=0.0)
+    model = hp.assemble(base)
+    ss = run(model, dataclasses.replace(base, scheme=hp.SchemeKind.SAME_STEP))
+    mgc = run(model, dataclasses.replace(base, scheme=hp.SchemeKind.MGC, m=20, dt_s=float(ss[2].dt_s)))
     return base, ss, mgc
 
 
@@ -70,23 +81,43 @@ def test_static_reference_is_the_continuum_value():
     assert 0.0 < top - fe < 0.005 * abs(fe)
 
 
+def test_column_weight_is_the_compressed_lattice(coarse):
+    """The modelled column (masses rho(rho0 g (H - y)) dx^2) weighs rho0 g H (1 + ~g H/(2 c0^2)):
+    +0.386 % at c0 = 50 m/s (the estimate 0.392 % to 2 %; measured +0.3864 % at dx = 0.1 and 0.05),
+    and the plate's static FE deflection under it is 0.36 % deeper than under rho0 g H."""
+    p = hp.HydrostaticPlateParams(fluid=COARSE)
+    q0 = p.fluid.rho0 * p.fluid.g * p.fluid.depth
+    q = hp.column_pressure(p)
+    assert q / q0 - 1.0 == pytest.approx(p.fluid.g * p.fluid.depth / (2.0 * p.fluid.c0**2), rel=0.02)
+    _, f0, _ = coarse
+    assert q == pytest.approx(p.fluid.g * float(np.sum(np.asarray(f0.mass))) / p.plate.span, rel=1e-12)
+    fe, fe0 = hp.static_deflection(p, q)[0], hp.static_deflection(p)[0]
+    self_weight = p.plate.rho * p.plate.thickness * p.fluid.g
+    # linear in the load, to the static solve's tolerance (measured 2.5e-6 relative)
+    assert fe / fe0 - 1.0 == pytest.approx((q + self_weight) / (q0 + self_weight) - 1.0, rel=1e-5)
+
+
 def test_time_mean_deflection_matches_the_static_solution(long_mgc):
-    """The mid-span deflection oscillates about the static value; its time mean over the
-    second half of 40 ms is within 3e-4 of the static FE solution (measured: +1.1e-4), and
-    the oscillation about it (rms over that half) is 2.87e-6 m, 4 % of the static deflection
+    """The mid-span deflection oscillates about the static value of the column's own weight;
+    its time mean over [0.5, 1] s is within 2.5e-3 of that FE solution at this coarse
+    spacing (measured +2.29e-3; +5.91e-3 of the nominal rho0 g H one; at dx = 0.05: -6.5e-4,
+    docs/theory.md §1.13), and the oscillation about it (rms over that half) is 9.31e-7 m
     (to 5 %: a regression check of the ringing, which a change of scheme or fluxes moves)."""
     p, out, _, _ = long_mgc
     r = out.records
     errs = hp.errors(p, hp.monitors(r), hp.reference_series(p, r["t"]))
-    assert abs(errs["mean_error_fe"]) < 3e-4  # measured 1.10e-4
-    assert errs["oscillation_rms_m"] == pytest.approx(2.87e-6, rel=0.05)  # measured 2.873e-6 m
+    assert abs(errs["mean_error_fe"]) < 2.5e-3  # measured 2.29e-3
+    assert errs["oscillation_rms_m"] == pytest.approx(9.31e-7, rel=0.05)  # measured 9.31e-7 m
 
 
-def test_fixed_neighbour_lists_stay_valid(long_mgc):
+def test_fixed_neighbour_lists_stay_valid_for_one_second(long_mgc):
+    """With the near-wall options of docs/theory.md §1.11 no particle creeps out of the
+    default skin (0.3 h) in 1 s: the largest displacement is 4.4 mm against half the skin,
+    22.5 mm (with the seed's options it was 24.2 mm: the lists were no longer valid)."""
     p, out, model, _ = long_mgc
     c = hp.check(p, model, out.state)
     assert c["neighbour_lists_valid"], c
-    assert c["max_particle_displacement_m"] < 0.5 * c["skin_m"]
+    assert c["max_particle_displacement_m"] < 0.25 * c["skin_m"]  # measured 0.098 skin
 
 
 def test_energy_never_rises_mgc(long_mgc):

@@ -12,9 +12,9 @@ Built on the coupled machinery of shock-1d: a :class:`~jaxfsi.coupling.CoupledMo
 2-D SPH-ALE fluid of :mod:`jaxfsi.scenes.tank_2d` (Tait EOS, wall-tangent renormalisation,
 lattice wall weight), **fixed** particle-particle and particle-facet lists built once at
 ``t = 0`` (the plate moves the water by ~1e-4 m; :func:`check` verifies at the end that no
-particle moved more than half the lists' skin: near-wall particles creep at ~1.5 cm/s, a slow
-spurious circulation of the 2-D fluid at dx = 0.05, so the default skin 0.3 h holds to ~0.75 s
-and ``fluid.skin = 0.6`` to beyond 1 s), rigid facets (side walls + lid), and an
+particle moved more than half the lists' skin: with the tanks' near-wall options the largest
+displacement after 1 s is 4.4 mm at dx = 0.1 and 6.8 mm at dx = 0.05, a tenth and a third of
+that, docs/theory.md §1.13), rigid facets (side walls + lid), and an
 :class:`~jaxfsi.coupling.InterfaceMap` on the plate's top edge in the reference configuration
 (frozen normals: small deformation). Facets are ordered ``[interface | rigid]`` as
 :func:`jaxfsi.fluid.boundary.assemble_facets` orders them.
@@ -22,14 +22,18 @@ and ``fluid.skin = 0.6`` to beyond 1 s), rigid facets (side walls + lid), and an
 Fluid sound speed ``c0``: the fluid is weakly compressible, ``c0`` is numerical. It sets the
 fluid's compressibility, hence the coupled plate + water column dynamics (the radiation damping
 ``rho c0`` of the plate's oscillation, the column's acoustic period ``4 H / c0`` and the
-amplitude of the transient) and the fluid step ``dt_f ~ h / c0``; the static load ``rho g H``,
-hence the time-mean deflection, does not depend on it (default 50 m/s = 11.3 sqrt(g H)).
+amplitude of the transient) and the fluid step ``dt_f ~ h / c0``. The static load depends on
+it only through the column's compression: the particles' masses ``rho(p) dx^2`` make the
+modelled column weigh ``rho0 g H (1 + ~g H/(2 c0^2))`` (+0.39 % at the default 50 m/s =
+11.3 sqrt(g H); :func:`column_pressure`).
 
 Monitored series: ``midspan_deflection`` (vertical displacement of the mid-span node on the
 plate's mid-surface, m; the physics.md §6.2 references are for it) and
 ``midspan_deflection_top`` (the same on the wet top surface). Reference: the static FE solution
-of the same mesh under ``rho g H`` on the top edge plus self-weight (``solve_static``); the
-continuum values of physics.md §6.2 (plate theory, Timoshenko) are reported beside it.
+of the same mesh under the column's weight on the top edge plus self-weight (``solve_static``;
+the one under the nominal ``rho g H`` is reported beside it); the continuum values of
+physics.md §6.2 (plate theory, Timoshenko, nominal load) too. A time mean needs a window of
+several acoustic periods ``4 H / c0`` (0.16 s): run to 1 s.
 
 Differentiable (:mod:`jaxfsi.diff`, docs/gradients.md): :func:`assemble` accepts JAX tracers in
 the fields of :data:`TRACEABLE` (``plate.E``, ``plate.rho``, ``plate.nu``, ``fluid.c0``,
@@ -52,6 +56,7 @@ from .reference import (
     PLATE_THEORY,
     TIMOSHENKO,
     check,
+    column_pressure,
     errors,
     plate_theory,
     reference_series,
@@ -88,6 +93,7 @@ __all__ = [
     "assemble",
     "build",
     "check",
+    "column_pressure",
     "dtype_of",
     "errors",
     "fluid_limit",

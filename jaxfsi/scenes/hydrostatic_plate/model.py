@@ -190,8 +190,9 @@ def _hydrostatic(x: np.ndarray, f: FluidParams, eos: TaitEOS, dtype) -> FluidSta
     """Particles at rest at ``x`` (N, 2) m, volume ``dx^2`` each, pressure ``p = rho0 g (H - y)``
     and the EOS's density for it (written with ``jnp`` so that ``rho0`` and ``c0`` may be
     tracers). Not the compressible profile of the tank scenes
-    (:meth:`~jaxfsi.fluid.eos.AbstractEOS.hydrostatic_pressure`): this scene's validated
-    figures (the time mean and ringing of the deflection) were measured from this state."""
+    (:meth:`~jaxfsi.fluid.eos.AbstractEOS.hydrostatic_pressure`): this scene's figures (the
+    time mean and ringing of the deflection, docs/theory.md §1.13) were measured from this
+    state. The column weighs :func:`~.reference.column_pressure` per unit span."""
     depth_below = jnp.asarray(f.depth - x[:, 1], dtype)
     p = eos.rho0 * f.g * depth_below
     omega = jnp.full(x.shape[0], f.dx * f.dx, dtype)

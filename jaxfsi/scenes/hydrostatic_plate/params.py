@@ -6,7 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 from ..params import Precision, SchemeKind, checkpoint_param, group, param
-from ..tank_2d import Fluid2DParams, SlopeKind, WallStateKind
+from ..tank_2d import Fluid2DParams
 
 #: the coupling schemes of this scene (solid finer or same-step)
 SCHEMES = (SchemeKind.SAME_STEP, SchemeKind.MGC, SchemeKind.GC)
@@ -26,14 +26,15 @@ class FluidParams(Fluid2DParams):
     )
     skin: float = param(0.3, "-", "skin of the fixed neighbour lists / h (must exceed twice the motion)")
     depth: float = param(2.0, "m", "water depth H")
-    # the seed's wall state and raw slopes: the deflection's validated time mean and ringing
-    # were measured with them (the hydrostatic wall state moves the 20 ms mean by -1.3e-3)
-    slopes: SlopeKind = param(SlopeKind.RAW, "-", "gradients behind the MUSCL slopes")
-    wall_state: WallStateKind = param(WallStateKind.PARTICLE, "-", "left state of the wall Riemann problem")
-    # no cap on the wall weight either: the tank's lid, 1.67 h above the surface row, takes
-    # that row's free-surface deficit under the seed's weight (ratios up to 392), and the
-    # validated figures were measured so; with the cap of 2 the 40 ms time mean of the
-    # deflection moves from +1.1e-4 to -3.6e-4 of the FE value (docs/theory.md §1.12)
+    # slopes and wall_state: the tanks' defaults (wall-rows, hydrostatic; docs/theory.md
+    # §1.11). With the seed's (raw, particle) near-wall water creeps (2.7 cm/s at dx = 0.1
+    # after 1 s) and outruns the default skin before 1 s; with these the fixed lists hold to
+    # 1 s and the 1 s time mean is within 0.23 % (dx = 0.1) / 0.07 % (dx = 0.05) of the FE
+    # solution under the column's weight (docs/theory.md §1.13)
+    # no cap on the wall weight: the tank's lid, 1.67 h above the surface row at dx = 0.1,
+    # takes that row's free-surface deficit (ratios up to 392); with the cap of 2 the 1 s
+    # time mean moves to -2.1 % of the FE value and the energy rises by 2.4e-5 at dx = 0.1
+    # (at dx = 0.05 the cap changes nothing; docs/theory.md §1.12)
     wall_weight_cap: float = param(
         0.0, "-", "largest w_ik / W_ik of the lattice wall weight (docs/theory.md §1.12; 0: no cap, the seed's)"
     )
@@ -57,7 +58,12 @@ class HydrostaticPlateParams:
     fluid: FluidParams = group(FluidParams)
     plate: PlateParams = group(PlateParams)
     tank_height: float = param(2.2, "m", "height of the tank's rigid lid (above the water)")
-    t_end: float = param(0.05, "s", "end time (the plate's transient decays in ~20 ms)")
+    t_end: float = param(
+        0.05,
+        "s",
+        "end time (the plate's ringing decays in ~20 ms; a time mean needs several of the column's "
+        "acoustic periods 4H/c0 = 0.16 s: use 1 s)",
+    )
     mean_from: float = param(0.5, "-", "the time mean is taken over t >= mean_from x t_end")
     dt_f: float | None = param(None, "s", "fluid time step (auto: from the stability limits)")
     dt_s: float | None = param(None, "s", "solid time step (auto: from the stability limits)")

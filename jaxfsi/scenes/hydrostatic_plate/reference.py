@@ -26,19 +26,33 @@ TIMOSHENKO = -7.110e-5
 
 
 @functools.lru_cache(maxsize=16)
-def _static(depth, rho0, g, span, thickness, rho, E, nu, nx, ny, facets_per_edge) -> tuple[float, float, float]:
+def _static(pressure, span, thickness, rho, E, nu, nx, ny, facets_per_edge, g) -> tuple[float, float, float]:
     p = HydrostaticPlateParams(
-        fluid=FluidParams(depth=depth, rho0=rho0, g=g),
+        fluid=FluidParams(g=g),
         plate=PlateParams(
             span=span, thickness=thickness, rho=rho, E=E, nu=nu, nx=nx, ny=ny, facets_per_edge=facets_per_edge
         ),
     )
     mesh, model = solid_model(p)
     wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(facets_per_edge))
-    f_ext = _load(wet, model.mesh.X, model.f_body, rho0 * g * depth)
+    f_ext = _load(wet, model.mesh.X, model.f_body, pressure)
     u = so.solve_static(model.mesh, model.free, f_ext)
     mid, top = float(u[_midspan_node(mesh, "centre"), 1]), float(u[_midspan_node(mesh, "top"), 1])
     return mid, top, float(model.mesh.stored_energy(u))
+
+
+def column_pressure(p: HydrostaticPlateParams) -> float:
+    """The water column's weight per unit span as it is modelled (Pa): ``g sum_i m_i / L``
+    with the starting masses ``m_i = rho(rho0 g (H - y_i)) dx^2``. Each particle carries the
+    density of its depth on a lattice of spacing ``dx``, so the column weighs
+    ``rho0 g H (1 + ~g H / (2 c0^2))``: 0.39 % more than ``rho0 g H`` at the default
+    ``c0 = 50 m/s``, and the plate's long-time mean carries that load (docs/theory.md §1.13)."""
+    f = p.fluid
+    x = lattice_block([0.0, 0.0], [p.plate.span, f.depth], f.dx)
+    pressure = f.rho0 * f.g * (f.depth - x[:, 1])
+    B = f.rho0 * f.c0**2 / f.gamma  # the Tait EOS, inverted: rho = rho0 (1 + p/B)^(1/gamma)
+    mass = f.rho0 * (1.0 + pressure / B) ** (1.0 / f.gamma) * f.dx**2
+    return float(f.g * np.sum(mass) / p.plate.span)
 
 
 @jax.jit
@@ -51,21 +65,23 @@ def _load(wet, X, f_body, pressure):
     return itf.Lp(jnp.full(itf.count, pressure, X.dtype), X.shape[0]) + f_body
 
 
-def static_deflection(p: HydrostaticPlateParams) -> tuple[float, float]:
-    """The static FE mid-span deflection (m) of the same mesh under ``rho g H`` on the wet
-    edge (the interface's consistent load ``L_p``) plus self-weight: (mid-surface, top)."""
-    return _static_of(p)[:2]
+def static_deflection(p: HydrostaticPlateParams, pressure: float | None = None) -> tuple[float, float]:
+    """The static FE mid-span deflection (m) of the same mesh under the uniform pressure
+    ``pressure`` (Pa; default the nominal ``rho0 g H``) on the wet edge (the interface's
+    consistent load ``L_p``) plus self-weight: (mid-surface, top)."""
+    return _static_of(p, pressure)[:2]
 
 
 def static_strain_energy(p: HydrostaticPlateParams) -> float:
-    """The plate's strain energy (J per m of depth) in the static FE solution: the scale of
-    the energy the plate and the water exchange."""
-    return _static_of(p)[2]
+    """The plate's strain energy (J per m of depth) in the static FE solution under
+    ``rho0 g H``: the scale of the energy the plate and the water exchange."""
+    return _static_of(p, None)[2]
 
 
-def _static_of(p: HydrostaticPlateParams) -> tuple[float, float, float]:
+def _static_of(p: HydrostaticPlateParams, pressure: float | None) -> tuple[float, float, float]:
     f, s = p.fluid, p.plate
-    return _static(f.depth, f.rho0, f.g, s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny, s.facets_per_edge)
+    q = f.rho0 * f.g * f.depth if pressure is None else pressure
+    return _static(float(q), s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny, s.facets_per_edge, f.g)
 
 
 def plate_theory(p: HydrostaticPlateParams) -> tuple[float, float]:
@@ -81,9 +97,10 @@ def plate_theory(p: HydrostaticPlateParams) -> tuple[float, float]:
 
 
 def reference_series(p: HydrostaticPlateParams, t: np.ndarray) -> dict[str, np.ndarray]:
-    """The static FE deflections as constant series (the time mean's reference), with the
-    sample times ``t`` (s) that :func:`errors` needs for the time mean."""
-    mid, top = static_deflection(p)
+    """The static FE deflections under the column's weight (:func:`column_pressure`) as
+    constant series (the time mean's reference), with the sample times ``t`` (s) that
+    :func:`errors` needs for the time mean."""
+    mid, top = static_deflection(p, column_pressure(p))
     return {
         "t": np.asarray(t),
         "midspan_deflection": np.full(t.shape, mid),
@@ -102,19 +119,24 @@ def time_mean(p: HydrostaticPlateParams, t: np.ndarray, series: np.ndarray) -> f
 
 def errors(p: HydrostaticPlateParams, series: dict, ref: dict) -> dict[str, float]:
     """Time-mean mid-span deflection and its relative error against the static FE solution
-    (``mean_error_fe``), plate theory and Timoshenko; the oscillation's rms about the mean.
-    ``ref`` is :func:`reference_series`'s output (it carries the sample times)."""
+    under the column's modelled weight (``mean_error_fe``, the reference), under the nominal
+    ``rho0 g H`` (``mean_error_fe_nominal``), plate theory and Timoshenko (both nominal); the
+    oscillation's rms about the mean. ``ref`` is :func:`reference_series`'s output (it carries
+    the sample times)."""
     w, t = series["midspan_deflection"], ref["t"]
     mean = time_mean(p, t, w)
-    fe, _ = static_deflection(p)
+    fe = float(ref["midspan_deflection"][0])
+    nominal, _ = static_deflection(p)
     eb, timo = plate_theory(p)
     sel = t >= p.mean_from * t[-1] - 1e-15
     return {
         "midspan_mean_m": mean,
         "static_fe_m": fe,
+        "static_fe_nominal_m": nominal,
         "plate_theory_m": eb,
         "timoshenko_m": timo,
         "mean_error_fe": (mean - fe) / fe,
+        "mean_error_fe_nominal": (mean - nominal) / nominal,
         "mean_error_plate_theory": (mean - eb) / eb,
         "mean_error_timoshenko": (mean - timo) / timo,
         "oscillation_rms_m": float(np.sqrt(np.mean((w[sel] - mean) ** 2))),
