@@ -79,15 +79,34 @@ def timed_run(params, repeats: int):
     :func:`jaxfsi.simulate.simulate`. Returns ``(scheme, steps, compile_s, run_times_s,
     records)``: the first run's compile time, each run's wall time after compilation, the last
     run's records (NumPy arrays)."""
+    return timed_runs([params], repeats)[0]
+
+
+def timed_runs(params_list, repeats: int) -> list:
+    """:func:`timed_run` for several shock-1d configurations, their repeats interleaved: round
+    ``r`` runs every configuration once, so that a drift of the machine's speed during the
+    benchmark (seen here: the same program 35 % slower ten minutes later) falls on every
+    configuration alike instead of on whichever ran then. One tuple per configuration."""
     import numpy as np
 
     from jaxfsi.scenes import shock_1d as sc
     from jaxfsi.scenes.registry import get
     from jaxfsi.simulate import simulate
 
-    model, scheme, f0, s0 = sc.build(params)
-    steps = get(sc.NAME).steps(params, scheme)
-    outs = [simulate(model, scheme, f0, s0, steps, progress=False) for _ in range(max(1, repeats))]
-    recs = outs[-1].records
-    assert np.all(np.isfinite(recs["u_interface"])), "the run produced non-finite values"
-    return scheme, steps, outs[0].compile_time_s, [o.wall_time_s for o in outs], recs
+    built = []
+    for params in params_list:
+        model, scheme, f0, s0 = sc.build(params)
+        built.append((model, scheme, f0, s0, get(sc.NAME).steps(params, scheme)))
+    compile_s, times, last = [None] * len(built), [[] for _ in built], [None] * len(built)
+    for r in range(max(1, repeats)):
+        for k, (model, scheme, f0, s0, steps) in enumerate(built):
+            out = simulate(model, scheme, f0, s0, steps, progress=False)
+            compile_s[k] = out.compile_time_s if r == 0 else compile_s[k]
+            times[k].append(out.wall_time_s)
+            last[k] = out  # only the last run's records are kept
+    result = []
+    for (_, scheme, _, _, steps), c, t, out in zip(built, compile_s, times, last):
+        recs = out.records
+        assert np.all(np.isfinite(recs["u_interface"])), "the run produced non-finite values"
+        result.append((scheme, steps, c, t, recs))
+    return result

@@ -7,10 +7,12 @@ Fluid-finer case: 1000 particles, a 10-element bar (limit 2e-5 s, 20x above the 
 every run with dt_f = 5e-7 s; same-step against fluid sub-cycling (held, extrapolated and
 impedance wall) and fluid-GC with dt_s = m dt_f, m in {2, 5, 10, 20}.
 
-Wall time: median of ``--repeats`` runs after compilation (compile time reported apart). Error: the
-interface displacement against the exact solution (relative L2).
+Wall time: median of ``--repeats`` runs after compilation (compile time reported apart), the
+repeats of all cases of a group interleaved (round r runs every case once), so that a drift of
+the machine's speed falls on all of them alike. Error: the interface displacement against the
+exact solution (relative L2).
 
-    python benchmarks/speed_vs_error_1d.py [--repeats 3] [--smoke] [--results DIR]
+    python benchmarks/speed_vs_error_1d.py [--repeats 5] [--smoke] [--results DIR]
     python benchmarks/speed_vs_error_1d.py --replot   # the figure again, from the JSON
 
 Writes benchmarks/results/speed_vs_error_1d.json and speed_vs_error_1d.png (``--smoke``:
@@ -29,13 +31,17 @@ import jax
 jax.config.update("jax_enable_x64", True)
 
 import numpy as np  # noqa: E402
-from _common import add_options, results_dir, timed_run, write  # noqa: E402
+from _common import add_options, results_dir, timed_runs, write  # noqa: E402
 
 from jaxfsi.scenes import shock_1d as sc  # noqa: E402
 
 
-def timed(p, repeats):
-    scheme, steps, compile_s, times, r = timed_run(p, repeats)
+def timed_all(ps, repeats):
+    """The rows (:func:`row`) of every configuration in ``ps``, their repeats interleaved."""
+    return [row(p, *out) for p, out in zip(ps, timed_runs(ps, repeats))]
+
+
+def row(p, scheme, steps, compile_s, times, r):
     errs = sc.errors(p, sc.monitors(r), sc.reference_series(p, r["t"]))
     iface = float(np.sum(r["work_solid"] - r["work_fluid"]))
     return {
@@ -67,7 +73,7 @@ def case(particles, elements, t_end=None, **kw):
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--replot", action="store_true", help="redraw the figure from the JSON in the results folder")
     add_options(ap)
     args = ap.parse_args(argv)
@@ -86,26 +92,17 @@ def main(argv=None):
         solid_finer, fluid_finer, t_end, dt_s, dt_f = (200, 1000), (1000, 10), None, 9e-8, 5e-7
         kinds, ms_s = (sc.SchemeKind.MGC, sc.SchemeKind.GC), (2, 5, 10, 20, 50)
         walls, ms_f, ms_gc = tuple(sc.WallPredictionKind), (2, 5, 10, 20), (2, 5, 10, 20)
-    rows = {"solid_finer": [], "fluid_finer": []}
-    rows["solid_finer"].append(timed(case(*solid_finer, t_end, dt_f=dt_s, dt_s=dt_s), repeats))
-    for kind in kinds:
-        for m in ms_s:
-            rows["solid_finer"].append(timed(case(*solid_finer, t_end, scheme=kind, dt_s=dt_s, m=m), repeats))
-            print(rows["solid_finer"][-1]["scheme"], m, rows["solid_finer"][-1]["wall_time_s"])
-    rows["fluid_finer"].append(timed(case(*fluid_finer, t_end, dt_f=dt_f, dt_s=dt_f), repeats))
-    for wall in walls:
-        for m in ms_f:
-            rows["fluid_finer"].append(
-                timed(
-                    case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m, subcycle_wall=wall),
-                    repeats,
-                )
-            )
-            print(rows["fluid_finer"][-1]["scheme"], m, rows["fluid_finer"][-1]["wall_time_s"])
-    for m in ms_gc:
-        rows["fluid_finer"].append(
-            timed(case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_GC, dt_f=dt_f, m=m), repeats)
-        )
+    solid_ps = [case(*solid_finer, t_end, dt_f=dt_s, dt_s=dt_s)]
+    solid_ps += [case(*solid_finer, t_end, scheme=kind, dt_s=dt_s, m=m) for kind in kinds for m in ms_s]
+    fluid_ps = [case(*fluid_finer, t_end, dt_f=dt_f, dt_s=dt_f)]
+    fluid_ps += [
+        case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_SUBCYCLE, dt_f=dt_f, m=m, subcycle_wall=wall)
+        for wall in walls
+        for m in ms_f
+    ]
+    fluid_ps += [case(*fluid_finer, t_end, scheme=sc.SchemeKind.FLUID_GC, dt_f=dt_f, m=m) for m in ms_gc]
+    # each case's repeats interleaved with the others' (same-step first in each round)
+    rows = {"solid_finer": timed_all(solid_ps, repeats), "fluid_finer": timed_all(fluid_ps, repeats)}
     for name, rs in rows.items():
         base = rs[0]
         for r in rs:

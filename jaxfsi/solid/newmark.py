@@ -90,3 +90,22 @@ def finish(s: SolidState, stage: Stage, dt, a: Array) -> SolidState:
 def step(model: SolidModel, s: SolidState, dt, f_ext: Array) -> SolidState:
     """One full explicit Newmark step with the end-of-step load ``f_ext``."""
     return correct(model, s, predict(model, s, dt), dt, f_ext)
+
+
+def leapfrog(model: SolidModel, s: SolidState, dt, f_ext: Array, m: int) -> SolidState:
+    """``m`` explicit Newmark steps of length ``dt`` under the constant load ``f_ext``.
+
+    With ``w = v + dt/2 a`` a Newmark step is ``u' = u + dt w``, ``a' = M^-1 (f - f_int(u'))``,
+    ``w' = w + dt a'``: exact algebra, so the same states as ``m`` calls of :func:`step` up to
+    round-off (``v = w - dt/2 a`` at the end). ``s.a`` must already be the acceleration under
+    ``f_ext`` at ``s.u``.
+    """
+
+    def body(c, _):
+        u, w = c
+        u1 = u + dt * w
+        return (u1, w + dt * model.accel(u1, f_ext)), None
+
+    u, w = jax.lax.scan(body, (s.u, s.v + 0.5 * dt * s.a), None, length=m)[0]
+    a = model.accel(u, f_ext)
+    return SolidState(u=u, v=w - 0.5 * dt * a, a=a)

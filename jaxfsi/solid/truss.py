@@ -89,6 +89,11 @@ class Truss1D(eqx.Module):
         element's nodes with opposite signs (equals ``jax.grad(stored_energy)``, tested;
         about 5x cheaper on CPU than the generic gradient)."""
         t = self.material.E * self.area / self.lengths * self._extension(u)
+        if self.chain:
+            # node i gets t_{i-1} - t_i (t = 0 beyond the ends): one padded difference, the
+            # same numbers as the two shifted adds, one kernel fewer per micro-step
+            tp = jnp.pad(t, (1, 1))
+            return (tp[:-1] - tp[1:])[:, None]
         return self._to_nodes(-t, t)[:, None]
 
     def element_stress(self, u: Array) -> Array:

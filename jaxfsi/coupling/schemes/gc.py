@@ -78,19 +78,35 @@ class GC(_SolidFinerBase):
         # fixed over the micro-steps: the factorised solve and the load's action on a
         solve, load = multiplier_solve(K, aux.C), itf.load(solid.free, solid.mass())
 
-        def micro(s, _):
-            pre = newmark.predict(solid, s, dt_s)
-            lam = solve(g, itf.B(pre.v_free))
-            s1 = newmark.finish(s, pre, dt_s, load.accel(pre.a_free, lam))
-            V = itf.B(s1.v)
-            return s1, (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * load.force(lam))
+        # Newmark in leapfrog form, w = v + dt_s/2 a (newmark.leapfrog): a micro-step is
+        # u' = u + dt_s w; a' = a_free(u') + M^-1 L_p Lambda with Lambda from the solve on
+        # v_free = w + dt_s/2 a_free; w' = w + dt_s a'. The records the macro step needs (the
+        # mean wall velocity and pressure, the interface work and impulse) are summed in the
+        # carry instead of stacked per micro-step.
+        m = self.m_ratio
+        zero = jnp.zeros_like(st.solid.u)
 
-        solid1, (V, lam, w, imp) = jax.lax.scan(micro, st.solid, None, length=self.m_ratio)
-        V_bar = jnp.mean(V, axis=0)
+        def micro(c, _):
+            u, w, _, sums = c
+            u1 = u + dt_s * w
+            a_free = solid.accel(u1, zero)
+            lam = solve(g, itf.B(w + 0.5 * dt_s * a_free))
+            a1 = load.accel(a_free, lam)
+            V = itf.B(w + 0.5 * dt_s * a1)
+            step = (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * load.force(lam))
+            return (u1, w + dt_s * a1, lam, jax.tree.map(jnp.add, sums, step)), None
+
+        sums = (jnp.zeros_like(g), jnp.zeros_like(g), jnp.zeros((), g.dtype), jnp.zeros(zero.shape[1], g.dtype))
+        w0 = st.solid.v + 0.5 * dt_s * st.solid.a
+        carry = jax.lax.scan(micro, (st.solid.u, w0, st.lam, sums), None, length=m)[0]
+        u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = carry
+        a_m = load.accel(solid.accel(u_m, zero), lam_last)
+        solid1 = SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m)
+        V_bar = V_sum / m
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V_bar)
         fluid1 = fr.advance(st.fluid, r1, self.dt)
         c1 = stage_cache(model, fluid1, solid1.u)
-        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam[-1])
+        new = CoupledState(fluid=fluid1, solid=solid1, t=st.t + self.dt, n=st.n + 1, cache=c1, lam=lam_last)
         rec = self.record(
             model,
             st,
@@ -99,10 +115,10 @@ class GC(_SolidFinerBase):
             p_h,
             v_fb_h,
             self.dt,
-            lam=jnp.mean(lam, axis=0),
+            lam=lam_sum / m,
             p_end=interface_pressure(model, c1, itf.B(solid1.v)),
-            work_solid=jnp.sum(w),
-            impulse_solid=jnp.sum(imp, axis=0),
+            work_solid=w_sum,
+            impulse_solid=imp_sum,
         )
         return new, rec
 

@@ -39,15 +39,13 @@ from .base import SolidFinerScheme
 
 def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int) -> SolidState:
     """``m`` explicit Newmark micro-steps under the constant interface load ``L_p lam``, with
-    ``a`` re-based on that load first. A ``lax.scan``."""
+    ``a`` re-based on that load first. A ``lax.scan`` of :func:`newmark.leapfrog` steps: under
+    a load that is constant over the scan, explicit Newmark is the leapfrog recursion on
+    ``(u, w = v + dt/2 a)``, the same algorithm with one array fewer to update per micro-step
+    (docs/performance.md §4)."""
     solid = model.solid
     f = model.interface.Lp(lam, s.u.shape[0])
-    s0 = SolidState(u=s.u, v=s.v, a=solid.accel(s.u, f))
-
-    def body(c, _):
-        return newmark.step(solid, c, dt_s, f), None
-
-    return jax.lax.scan(body, s0, None, length=m)[0]
+    return newmark.leapfrog(solid, SolidState(u=s.u, v=s.v, a=solid.accel(s.u, f)), dt_s, f, m)
 
 
 class MGCAux(eqx.Module):
