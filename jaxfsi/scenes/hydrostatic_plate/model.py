@@ -47,6 +47,16 @@ def _trimmed(search: cells.NeighbourSearch, what: str):
     return search.neighbours.idx[:k], search.neighbours.mask[:k]
 
 
+def _wall_rows(idx, mask) -> FacetSlots:
+    """The facet slots (S_w, N) cut to the particles that see a facet (the wall rows, R of
+    them, fixed for the run as the lists are): every wall pass, the facet relation and the
+    hydrostatic wall state's ``B_i`` among them, then runs over R columns instead of N."""
+    rows = np.nonzero(np.asarray(mask).any(axis=0))[0].astype(np.int32)
+    return FacetSlots(
+        idx=idx[:, rows], mask=mask[:, rows], rows=jnp.asarray(rows), row_mask=jnp.ones(rows.shape[0], bool)
+    )
+
+
 #: the physical parameters :func:`assemble` accepts as JAX tracers (the differentiable ones:
 #: :mod:`jaxfsi.diff`); every other field is structure, read on the host
 TRACEABLE = ("plate.E", "plate.rho", "plate.nu", "fluid.c0", "fluid.rho0")
@@ -144,7 +154,7 @@ def _build_structure(p: HydrostaticPlateParams) -> Structure:
         walls=walls,
         interface=interface,
         neighbours=fl.Neighbours(idx=idx, mask=mask),
-        facet_slots=FacetSlots(idx=fidx, mask=fmask),
+        facet_slots=_wall_rows(fidx, fmask),
         probes=jnp.asarray([_midspan_node(mesh, "centre"), _midspan_node(mesh, "top")], jnp.int32),
         beta=float(lattice_beta(WendlandC2(2), f.h_factor)),
     )
