@@ -153,6 +153,10 @@ def test_bad_inputs_name_the_parameter():
     for name, p in cases.items():
         with pytest.raises(ValueError, match=name.replace(".", r"\.")):
             dbw.validate(p)
+    # the width rule names both ways out: at dx = 6 mm, h / dx below (0.012 + 0.006) / 0.012
+    with pytest.raises(ValueError, match=r"lower fluid\.h_factor below 1\.5"):
+        dbw.validate(dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=0.006)))
+    dbw.validate(dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=0.006, h_factor=1.4)))
 
 
 def test_seed_ratio_and_auto_steps():

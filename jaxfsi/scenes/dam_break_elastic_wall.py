@@ -168,7 +168,7 @@ def validate(p: DamBreakElasticWallParams) -> None:
     if s.width <= 2.0 * f.h_factor * f.dx - f.dx:
         raise ValueError(
             f"obstacle.width must exceed the kernel support 2h - dx = {2 * f.h_factor * f.dx - f.dx:.4g} m "
-            f"(got {s.width}): refine fluid.dx"
+            f"(got {s.width}): refine fluid.dx, or lower fluid.h_factor below {(s.width + f.dx) / (2.0 * f.dx):.4g}"
         )
     if f.c0 < 10.0 * v_max(p):
         raise ValueError(
