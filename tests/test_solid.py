@@ -49,6 +49,29 @@ def test_newmark_conserves_its_algorithmic_energy():
     assert np.max(np.abs(energy - e0)) < 1e-12 * e0
 
 
+def test_leapfrog_form_is_newmark():
+    """``newmark.leapfrog`` (the micro-steps' form, on ``w = v + dt/2 a``) gives the states of
+    ``m`` Newmark steps under a constant load: 300 steps at 0.9 of the limit from a random
+    state under an end load, u, v and a within 1e-11 of their scale (measured 1.0e-14,
+    3.1e-14, 2.8e-14: round-off of the two orders of operations)."""
+    from jaxfsi.solid import newmark
+
+    b = bar(n=40)
+    free = jnp.ones((41, 1)).at[0].set(0.0)
+    model = so.SolidModel(mesh=b, free=free, f_body=jnp.zeros((41, 1)))
+    rng = np.random.default_rng(1)
+    u0 = jnp.asarray(rng.normal(size=(41, 1))) * 1e-5 * free
+    v0 = jnp.asarray(rng.normal(size=(41, 1))) * 1e-2 * free
+    f = jnp.zeros((41, 1)).at[-1].set(1e4)
+    s = so.SolidState(u=u0, v=v0, a=model.accel(u0, f))
+    dt = 0.9 * float(b.critical_time_step())
+    ref = jax.lax.scan(lambda c, _: (so.step(model, c, dt, f), None), s, None, length=300)[0]
+    got = newmark.leapfrog(model, s, dt, f, 300)
+    for name in ("u", "v", "a"):
+        r, g = np.asarray(getattr(ref, name)), np.asarray(getattr(got, name))
+        assert np.max(np.abs(g - r)) < 1e-11 * np.max(np.abs(r)), name
+
+
 def test_free_vibration_frequency_of_the_first_mode():
     """Free-clamped bar, first mode omega = pi c / (2 L): the discrete frequency within 0.5 %."""
     u, _, _, dt = _free_vibration(0.5, 4000)
