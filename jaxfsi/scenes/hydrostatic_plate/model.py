@@ -50,7 +50,9 @@ def _trimmed(search: cells.NeighbourSearch, what: str):
 def _wall_rows(idx, mask) -> FacetSlots:
     """The facet slots (S_w, N) cut to the particles that see a facet (the wall rows, R of
     them, fixed for the run as the lists are): every wall pass, the facet relation and the
-    hydrostatic wall state's ``B_i`` among them, then runs over R columns instead of N."""
+    hydrostatic wall state's ``B_i`` among them, then runs over R columns instead of N.
+    The host-side counterpart of :func:`~jaxfsi.fluid.walls.compact_rows` for lists built
+    once, whose row count is known: no capacity, no padded rows, no compiled programs."""
     rows = np.nonzero(np.asarray(mask).any(axis=0))[0].astype(np.int32)
     return FacetSlots(
         idx=idx[:, rows], mask=mask[:, rows], rows=jnp.asarray(rows), row_mask=jnp.ones(rows.shape[0], bool)

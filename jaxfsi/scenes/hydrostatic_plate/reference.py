@@ -13,6 +13,7 @@ import numpy as np
 
 from ... import solid as so
 from ...coupling import CoupledModel, InterfaceMap
+from ...fluid.eos import TaitEOS
 from ...fluid.geometry import lattice_block
 from .model import _midspan_node
 from .params import FluidParams, HydrostaticPlateParams, PlateParams
@@ -49,10 +50,8 @@ def column_pressure(p: HydrostaticPlateParams) -> float:
     ``c0 = 50 m/s``, and the plate's long-time mean carries that load (docs/theory.md §1.13)."""
     f = p.fluid
     x = lattice_block([0.0, 0.0], [p.plate.span, f.depth], f.dx)
-    pressure = f.rho0 * f.g * (f.depth - x[:, 1])
-    B = f.rho0 * f.c0**2 / f.gamma  # the Tait EOS, inverted: rho = rho0 (1 + p/B)^(1/gamma)
-    mass = f.rho0 * (1.0 + pressure / B) ** (1.0 / f.gamma) * f.dx**2
-    return float(f.g * np.sum(mass) / p.plate.span)
+    rho = TaitEOS(rho0=f.rho0, c0=f.c0, gamma=f.gamma).density(f.rho0 * f.g * (f.depth - x[:, 1]))  # NumPy
+    return float(f.g * np.sum(rho * f.dx**2) / p.plate.span)
 
 
 @jax.jit
