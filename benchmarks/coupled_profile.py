@@ -3,7 +3,10 @@
 Each part of a macro step is compiled on its own and timed on the state after a few steps
 (many evaluations inside one compiled loop, so no dispatch cost; the median of 3 such runs);
 the whole step is timed as the compiled chunk of the host loop (256 steps). ``other`` is
-the step less its parts (state updates, the predictor's advance, the scan's own cost).
+the step less its parts (state updates, the predictor's advance, the scan's own cost, and
+whatever a part costs more inside the chunk than alone). ``in_chunk`` attributes the chunk's
+own kernel time to the parts instead: a profiler trace of the compiled chunk, each kernel
+counted for the part whose name (:mod:`jaxfsi.profiling`) its instructions carry.
 Parts, with how many times a macro step runs each:
 
 - ``list_refresh``   Verlet check (and rebuild) of the particle and facet lists (moving interface only)
@@ -184,6 +187,7 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
     counts["records"] = 1
     parts_per_step = {k: parts[k] * counts[k] for k in parts}
     step = t_chunk / n
+    traced = in_chunk(lambda k: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(k), length=k))
     return {
         "scene": name,
         "overrides": sets,
@@ -202,7 +206,41 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
             **{k: v / step for k, v in parts_per_step.items()},
             "other": 1 - sum(parts_per_step.values()) / step,
         },
+        "in_chunk": traced,
     }
+
+
+#: rows of the traced chunk (a short one: the trace holds one event per kernel launch)
+TRACE_ROWS = 16
+
+
+def in_chunk(chunk) -> dict:
+    """The parts' kernel time inside the compiled chunk (:mod:`jaxfsi.profiling`): ``chunk(k)``
+    runs ``k`` steps; one call of ``TRACE_ROWS`` steps is traced by the profiler after a
+    plain one. Per part: its kernels' traced time per step (``kernel_s``), their launches per
+    step and the part's share of all kernel time. ``traced_step_s`` against ``step_s`` is
+    the profiler's own cost, about 1 us per launch on a CPU: parts made of many tiny kernels
+    (the loops over neighbour slots, the solid's micro-steps) read high."""
+    from jaxfsi import profiling
+
+    k = TRACE_ROWS
+    compiled = jax.jit(lambda: chunk(k)).lower().compile()
+    jax.block_until_ready(compiled())
+    t0 = time.perf_counter()
+    jax.block_until_ready(compiled())
+    plain = (time.perf_counter() - t0) / k
+    folder = Path(tempfile.mkdtemp(prefix="jaxfsi-trace-"))
+    with jax.profiler.trace(str(folder), create_perfetto_trace=True):
+        t0 = time.perf_counter()
+        jax.block_until_ready(compiled())
+        traced = (time.perf_counter() - t0) / k
+    parts = profiling.attribute(folder, compiled.as_text(), k)
+    total = sum(p["us"] for p in parts.values())
+    rows = {
+        name: {"kernel_s": p["us"] * 1e-6, "launches": p["launches"], "share": p["us"] / total if total else 0.0}
+        for name, p in parts.items()
+    }
+    return {"step_s": plain, "traced_step_s": traced, "parts": rows}
 
 
 def profile_fluid(sets: dict, repeat: int) -> dict:
@@ -259,7 +297,12 @@ def main(argv=None) -> int:
         rows[label] = r
         shares = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["share_of_step"].items())
         print(f"{label}: {1e3 * r['macro_step_s']:.3f} ms per macro step; {shares}", flush=True)
-    doc = {"what": "parts of a coupled macro step, each compiled and timed alone", "cases": rows}
+        inside = ", ".join(f"{k} {100 * v['share']:.0f}%" for k, v in r["in_chunk"]["parts"].items())
+        print(f"  inside the chunk (traced kernel time): {inside}", flush=True)
+    doc = {
+        "what": "parts of a coupled macro step, each compiled and timed alone, and inside the chunk (traced)",
+        "cases": rows,
+    }
     if not args.smoke:
         doc["fluid_alone"] = profile_fluid(FLUID, repeat)
         fa = doc["fluid_alone"]

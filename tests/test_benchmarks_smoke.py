@@ -85,7 +85,10 @@ EXPECTED = {
         ["cases/*/wall_time_s", "cases/*/compile_time_s", "cases/*/midspan_mean_m", "cases/*/mean_error_fe"],
     ),
     "compile_times.py": ("compile_times.json", ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s"]),
-    "coupled_profile.py": ("coupled_profile.json", ["cases/*/macro_step_s"]),
+    "coupled_profile.py": (
+        "coupled_profile.json",
+        ["cases/*/macro_step_s", "cases/*/in_chunk/step_s", "cases/*/in_chunk/parts/*/kernel_s"],
+    ),
     "sweep_throughput.py": (
         "sweep_throughput.json",
         ["sizes/*/compile_s", "sizes/*/median_s", "sizes/*/runs_per_s", "serial/runs_per_s", "serial/compile_s"],

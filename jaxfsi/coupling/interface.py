@@ -16,6 +16,7 @@ from jax import Array
 from jax.scipy.linalg import lu_factor, lu_solve
 
 from ..fluid.state import WallFacets
+from ..profiling import part
 
 
 class InterfaceMap(eqx.Module):
@@ -70,6 +71,7 @@ class InterfaceMap(eqx.Module):
         return jax.vmap(column, out_axes=1)(jnp.eye(self.count, dtype=self.S.dtype))
 
 
+@part("multiplier")
 def solve_multiplier(K: Array, g: Array, v_free: Array, C: Array) -> Array:
     """Interface pressure from fluid relation, solid relation and velocity continuity.
 
@@ -92,6 +94,7 @@ class MultiplierSolve(eqx.Module):
     lu: Array
     piv: Array | None
 
+    @part("multiplier")
     def __call__(self, g: Array, v_free: Array) -> Array:
         """``Lambda`` (K,), Pa, for the fluid relation's ``g`` (K,) and the solid's ``v_free`` (K,)."""
         rhs = g - self.K * v_free
@@ -100,6 +103,7 @@ class MultiplierSolve(eqx.Module):
         return lu_solve((self.lu, self.piv), rhs)
 
 
+@part("multiplier")
 def multiplier_solve(K: Array, C: Array) -> MultiplierSolve:
     """Factorise ``I + diag(K) C`` (K x K) once for repeated :func:`solve_multiplier` solves."""
     A = jnp.eye(K.shape[0], dtype=C.dtype) + K[:, None] * C

@@ -41,6 +41,7 @@ from ..fluid import rates as fr
 from ..fluid import verlet
 from ..fluid.state import FluidState, concat_facets
 from ..fluid.state import WallFacets as _Facets
+from ..profiling import part
 from ..solid.mesh2d import WetSurface
 from ..solid.state import SolidState
 from .schemes.base import AbstractScheme
@@ -99,6 +100,7 @@ class MovingInterface(AbstractScheme):
         pressure = _Facets(x=fluid.wall_x, n=walls.pressure_n, s=walls.pressure_s)
         return concat_facets(given, walls.rigid, pressure).x
 
+    @part("geometry")
     def current(self, model: CoupledModel, u: Array, lists: verlet.NeighbourLists) -> CoupledModel:
         """The model with ``lists`` and the interface normals and measures of ``X + u``."""
         _, n_out, length = self.wet.geometry(model.solid.mesh.X + u)
@@ -113,6 +115,7 @@ class MovingInterface(AbstractScheme):
         """Fresh lists at the particles' and the interface's current positions."""
         return verlet.build(self.search, fluid.x, self.facet_centres(model, fluid, u))
 
+    @part("list_refresh")
     def refreshed(self, model: CoupledModel, st: CoupledState) -> verlet.NeighbourLists:
         """The lists for the coming macro step (rebuilt in the compiled step if needed)."""
         dt = self.dt_macro
@@ -140,7 +143,7 @@ class MovingInterface(AbstractScheme):
         this step's normals) is then unused and the compiler drops it: a macro step evaluates
         the facet relation twice, as a fluid step does, not three times."""
         now = self.current(model, st.solid.u, st.lists)
-        new, rec = self.inner.step(now, self.inner.prepare(now), st)
+        new, rec = self.inner.step(now, part("prepare")(self.inner.prepare)(now), st)
         new = dataclasses.replace(new, lists=st.lists)
         lists = self.refreshed(model, new)
         after = self.current(model, new.solid.u, lists)

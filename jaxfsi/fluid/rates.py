@@ -21,6 +21,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax import Array
 
+from ..profiling import part
 from . import correction
 from .model import SPHALE
 from .neighbours import Neighbours
@@ -93,6 +94,7 @@ def _over_slots(nbr: Neighbours, terms, init):
     return jax.lax.fori_loop(0, nbr.slots, body, init)
 
 
+@part("fields")
 def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> ParticleFields:
     """First pass of a stage: EOS, SPH gradients of ``p`` and ``v`` and the kernel deficit.
 
@@ -141,6 +143,7 @@ def particle_fields(model: SPHALE, state: FluidState, nbr: Neighbours) -> Partic
     )
 
 
+@part("relation")
 def facet_relation(
     model: SPHALE,
     state: FluidState,
@@ -161,8 +164,9 @@ def facet_relation(
     if not model.wall_state.needs_tensor:
         return rel
     b = _rows_tensor(model, state, nbr, fields, slots)
-    q = model.wall_state.offset(b, _rows_correction(model, b, geom, w), slots.take(fields.grad_p), geom, w)
-    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q, b)
+    c = _rows_correction(model, b, geom, w)  # kept: the stage rates apply the same C_i
+    q = model.wall_state.offset(b, c, slots.take(fields.grad_p), geom, w)
+    return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q, b, c)
 
 
 def _rows_tensor(model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, slots: FacetSlots):
@@ -222,6 +226,8 @@ def _correction(
         return None
     if model.correction.everywhere:
         return model.correction.matrix(fields.tensor, None)
+    if relation.c is not None:  # computed with the relation (a wall state that needs it)
+        return relation.c
     b = relation.b if relation.b is not None else _rows_tensor(model, state, nbr, fields, relation.slots)
     return _rows_correction(model, b, relation.geom, relation.w)
 
@@ -343,6 +349,7 @@ def _slope_fix(model: SPHALE, state: FluidState, nbr: Neighbours, fields: Partic
     return lambda v: _apply_correction(c_rows, slots, v, False)
 
 
+@part("fluid_stage")
 def stage_rates(
     model: SPHALE,
     state: FluidState,

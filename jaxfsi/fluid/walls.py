@@ -228,6 +228,7 @@ class WallRelation(eqx.Module):
     g: Array  # (K,) Pa
     q: Array | None = None  # (S_w, R) Pa added to the particles' left states (jaxfsi/fluid/wall_state.py)
     b: Array | None = None  # (R, d, d) B_i of the wall rows, where the wall state needed it
+    c: Array | None = None  # (R, d, d) near-wall correction C_i of the wall rows, where the wall state needed it
 
     def pressure(self, v_fb: Array) -> Array:
         """Facet pressure (Pa) for facet normal velocities ``v_fb`` (m/s), shape (K,)."""
@@ -256,16 +257,18 @@ def wall_relation(
     n_facets: int,
     q: Array | None = None,
     b: Array | None = None,
+    c: Array | None = None,
 ) -> WallRelation:
     """Assemble ``K_fc`` and ``g_f`` (seed eq. 3) from the particle fields.
 
     Shapes: ``w`` (S_w, R), ``omega, p, z`` (N,), ``v`` (N, d) (taken at the wall rows);
     ``q`` (S_w, R), Pa: an offset of each slot's left-state pressure (None: none); ``b``
-    (R, d, d): ``B_i`` of the wall rows, kept for the stage rates.
+    (R, d, d): ``B_i`` of the wall rows, and ``c`` (R, d, d): their near-wall correction
+    ``C_i``, kept for the stage rates.
     """
     omega, p, z, v = slots.take(omega), slots.take(p), slots.take(z), slots.take(v)
     two_w = 2.0 * omega[None, :] * w
     k_fc = slots.facet_sum(two_w * z[None, :], n_facets)
     left = p[None, :] if q is None else p[None, :] + q
     g_f = slots.facet_sum(two_w * (left + z[None, :] * normal_velocity(v, geom)), n_facets)
-    return WallRelation(w=w, slots=slots, geom=geom, K=k_fc, g=g_f, q=q, b=b)
+    return WallRelation(w=w, slots=slots, geom=geom, K=k_fc, g=g_f, q=q, b=b, c=c)

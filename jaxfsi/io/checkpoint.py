@@ -32,8 +32,9 @@ import numpy as np
 
 #: version of the checkpoint layout (bump when the saved leaves or their meaning change).
 #: 2: a moving interface's saved lists and stage cache are those of the coming step
-#: (refreshed at the end of the step before), no longer those of the step just taken
-LAYOUT = 2
+#: (refreshed at the end of the step before), no longer those of the step just taken;
+#: 3: the stage cache's wall relation keeps the wall rows' near-wall correction (``c``)
+LAYOUT = 3
 GROUP = "checkpoint"
 
 

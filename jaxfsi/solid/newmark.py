@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 from jax import Array
 
+from ..profiling import part
 from .state import SolidState
 
 
@@ -66,6 +67,7 @@ class Stage(eqx.Module):
     v_free: Array  # (n_nodes, d) v^n + dt/2 (a^n + a_free), m/s
 
 
+@part("solid_micro")
 def predict(model: SolidModel, s: SolidState, dt) -> Stage:
     """Explicit part of a Newmark stage of length ``dt``.
 
@@ -76,6 +78,7 @@ def predict(model: SolidModel, s: SolidState, dt) -> Stage:
     return Stage(u=u, a_free=a_free, v_free=s.v + 0.5 * dt * (s.a + a_free))
 
 
+@part("solid_micro")
 def correct(model: SolidModel, s: SolidState, stage: Stage, dt, f_ext: Array) -> SolidState:
     """Finish a Newmark stage of length ``dt`` from ``s`` with the load ``f_ext`` at its end."""
     return finish(s, stage, dt, stage.a_free + model.free * f_ext / model.mass())
@@ -92,6 +95,7 @@ def step(model: SolidModel, s: SolidState, dt, f_ext: Array) -> SolidState:
     return correct(model, s, predict(model, s, dt), dt, f_ext)
 
 
+@part("solid_micro")
 def leapfrog(model: SolidModel, s: SolidState, dt, f_ext: Array, m: int) -> SolidState:
     """``m`` explicit Newmark steps of length ``dt`` under the constant load ``f_ext``.
 

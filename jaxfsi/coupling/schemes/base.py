@@ -10,6 +10,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from ...fluid import rates as fr
+from ...profiling import part
 from ...solid.state import SolidState
 from ..system import (
     CoupledModel,
@@ -106,6 +107,7 @@ class AbstractScheme(eqx.Module):
             rebase=rebase,
         )
 
+    @part("records")
     def record_from(
         self,
         model: CoupledModel,

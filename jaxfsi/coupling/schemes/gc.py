@@ -34,6 +34,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from ...fluid import rates as fr
+from ...profiling import part
 from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import multiplier_solve
@@ -98,7 +99,7 @@ class GC(_SolidFinerBase):
 
         sums = (jnp.zeros_like(g), jnp.zeros_like(g), jnp.zeros((), g.dtype), jnp.zeros(zero.shape[1], g.dtype))
         w0 = st.solid.v + 0.5 * dt_s * st.solid.a
-        carry = jax.lax.scan(micro, (st.solid.u, w0, st.lam, sums), None, length=m)[0]
+        carry = part("solid_micro")(jax.lax.scan)(micro, (st.solid.u, w0, st.lam, sums), None, length=m)[0]
         u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = carry
         a_m = load.accel(solid.accel(u_m, zero), lam_last)
         solid1 = SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m)

@@ -50,6 +50,7 @@ def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int) ->
 
 class MGCAux(eqx.Module):
     G: SolidState | None  # response of (u, v, a) after m micro-steps to unit Lambda, leaves (n, d, K)
+    C: Array | None = None  # (K, K) the solid's condensed operator B G_u / dt_f, s/kg m^2 (Pa -> m/s)
 
 
 class MGC(SolidFinerScheme):
@@ -73,7 +74,12 @@ class MGC(SolidFinerScheme):
         X = model.solid.mesh.X
         zero = SolidState(u=jnp.zeros_like(X), v=jnp.zeros_like(X), a=jnp.zeros_like(X))
         _, G = self._response(model, zero)
-        return MGCAux(G=G)
+        return MGCAux(G=G, C=self._condensed(model, G))
+
+    def _condensed(self, model: CoupledModel, G: SolidState) -> Array:
+        """``C = B G_u / dt`` (K, K): the interface velocity over the macro step per unit
+        ``Lambda``."""
+        return jax.vmap(model.interface.B, in_axes=-1, out_axes=1)(G.u) / self.dt
 
     def step(self, model: CoupledModel, aux: MGCAux, st: CoupledState):
         dt, itf = self.dt, model.interface
@@ -83,11 +89,11 @@ class MGC(SolidFinerScheme):
         y_half = fr.advance(st.fluid, r0, 0.5 * dt)
         c_half = stage_cache(model, y_half, st.solid.u + 0.5 * dt * st.solid.v)
         zero = jnp.zeros(model.n_interface, dtype=st.solid.u.dtype)
-        if self.reuse_response:
-            free, G = micro_steps(model, st.solid, zero, self.dt_s, self.m_ratio), aux.G
+        if self.reuse_response:  # G and C computed once (prepare): a linear solid
+            free, G, C = micro_steps(model, st.solid, zero, self.dt_s, self.m_ratio), aux.G, aux.C
         else:
             free, G = self._response(model, st.solid)
-        C = jax.vmap(itf.B, in_axes=-1, out_axes=1)(G.u) / dt
+            C = self._condensed(model, G)
         v_free = itf.B(free.u - st.solid.u) / dt
         lam = solve_multiplier(c_half.relation.K[iface], c_half.relation.g[iface], v_free, C)
         solid1 = jax.tree.map(lambda a, g: a + g @ lam, free, G)
