@@ -141,7 +141,7 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         "dtype": str(f0.x.dtype),
     }
     if profile:
-        res["profile_ms"] = _profile(model, cfg, state, build)
+        res["profile_ms"] = _profile(model, cfg, state, build, 1e3 * med / steps)
     return res
 
 
@@ -173,13 +173,14 @@ def policy_child(n: int, skin: float, t_end: float) -> dict:
     }
 
 
-def _profile(model, cfg, state, build) -> dict:
+def _profile(model, cfg, state, build, step_ms: float) -> dict:
     """Median time (ms) of each part of one step, each compiled on its own (``build``: the
-    compiled list build of ``cfg``, positions -> lists)."""
+    compiled list build of ``cfg``, positions -> lists); ``whole_step`` is ``step_ms``, the
+    measured chunk's median per step (the same program as the throughput, not compiled again)."""
     import jax
     import numpy as np
 
-    from jaxfsi.fluid import boundary, flow, padding
+    from jaxfsi.fluid import boundary, padding
     from jaxfsi.fluid import rates as fr
 
     m, lists = model.fluid, state.lists
@@ -223,7 +224,7 @@ def _profile(model, cfg, state, build) -> dict:
         "whole_step_fixed_lists": t(
             jax.jit(lambda s: boundary.rk2_step(m, lists.pairs, model.walls, s, model.dt, lists.facets)), f
         ),
-        "whole_step": t(jax.jit(lambda s: flow.step(model, cfg, s)), state),
+        "whole_step": step_ms,
     }
 
 

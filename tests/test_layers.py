@@ -19,8 +19,8 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1] / "jaxfsi"
 
 #: helpers every layer may use: errors, the masked scan, the compilation cache, the device
-#: placement of a run's particles, the package root
-BASE = {"jaxfsi", "errors", "scan", "compilation", "partition"}
+#: placement of a run's particles, the named parts of a step (profiles), the package root
+BASE = {"jaxfsi", "errors", "scan", "compilation", "partition", "profiling"}
 SOLVERS = {"fluid", "solid", "coupling", "reference"}
 TOP = {"diff", "cli", "cli_sweep", "runner", "runner_coupled", "runner_fluid", "sweep"}
 
@@ -31,6 +31,7 @@ ALLOWED = {
     "scan": set(),
     "compilation": set(),
     "partition": set(),
+    "profiling": set(),
     "reference": set(),
     "solid": set(),
     "fluid": set(),
