@@ -30,6 +30,12 @@ def main(argv=None) -> None:
         args.dx, args.t_end = [0.02], 0.12
     folder = results_dir(args)
 
+    import jax
+
+    # as the CLI runs (64-bit indices and scalars, float32 arrays): the smoke run's program is
+    # then that of the dam break in tests/test_compile_once.py, which the test session shares
+    jax.config.update("jax_enable_x64", True)
+
     import matplotlib
 
     matplotlib.use("Agg")

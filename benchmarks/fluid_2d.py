@@ -11,7 +11,11 @@ the parity, docs/performance.md), each point in its own process (so its peak mem
 own): a scan of ``--steps`` steps is compiled (compile time), run until the dam break has
 advanced 100 steps (a moving, disordered state), then run ``--repeats`` times (median).
 Per size the min, median and max rate over the sweep and their spread (max/min) are
-reported. Writes ``benchmarks/results/fluid_2d.json``. Runs unchanged on a GPU (``jax[cuda]``).
+reported. Memory per particle: the slope of the points' peak RSS against their particle
+count (the process's fixed costs, the runtime, the compiler and Python, drop out; the peak
+above the start, divided by N, is reported per point too and is mostly those fixed costs),
+and XLA's own count of the compiled chunk's buffers. Writes
+``benchmarks/results/fluid_2d.json``. Runs unchanged on a GPU (``jax[cuda]``).
 """
 
 from __future__ import annotations
@@ -62,6 +66,43 @@ def _median(values: list[float]) -> float | None:
 
 def _rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _xla_bytes(compiled) -> dict:
+    """XLA's buffer accounting of a compiled chunk (bytes): its arguments (state, lists,
+    model), outputs and temporaries, and ``total`` = arguments + outputs + temporaries less
+    what the outputs alias (the memory the chunk needs on its device, without the process's
+    fixed costs: the runtime, the compiler, Python)."""
+    ma = compiled.memory_analysis()
+    out = {
+        "arguments": int(ma.argument_size_in_bytes),
+        "outputs": int(ma.output_size_in_bytes),
+        "temporaries": int(ma.temp_size_in_bytes),
+        "aliased": int(ma.alias_size_in_bytes),
+    }
+    out["total"] = out["arguments"] + out["outputs"] + out["temporaries"] - out["aliased"]
+    return out
+
+
+def marginal_memory(points: list[dict]) -> dict:
+    """Memory per particle from the sweep's points: the least-squares slope of the peak RSS
+    against the particle count (bytes per particle; the fixed costs, the same at every size,
+    drop out) with its intercept (MB), and the median of XLA's own count per particle
+    (:func:`_xla_bytes`) per size."""
+    import numpy as np
+
+    n = np.array([p["particles"] for p in points], dtype=float)
+    mb = np.array([p["peak_rss_mb"] for p in points], dtype=float)
+    out = {"points": len(points), "rss_slope_bytes_per_particle": None, "rss_intercept_mb": None}
+    if len(set(n)) > 1 and n.max() > 1.5 * n.min():  # sizes far enough apart for a slope
+        slope, intercept = np.polyfit(n, mb, 1)
+        out["rss_slope_bytes_per_particle"] = float(slope * 2**20)
+        out["rss_intercept_mb"] = float(intercept)
+    by_size: dict = {}
+    for p in points:
+        by_size.setdefault(str(p.get("size", p["particles"])), []).append(p["xla_bytes_per_particle"])
+    out["xla_bytes_per_particle_median"] = {k: float(np.median(v)) for k, v in by_size.items()}
+    return out
 
 
 def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_multiple: int | None = None) -> dict:
@@ -133,6 +174,8 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         "compile_s": compile_s,
         "list_builds_per_step": builds / steps,
         "overflow": bool(out.lists.overflow),
+        "xla_bytes": _xla_bytes(compiled),
+        "xla_bytes_per_particle": _xla_bytes(compiled)["total"] / n_particles,
         "peak_rss_mb": _rss_mb(),
         "baseline_rss_mb": base_mb,
         "bytes_per_particle": (_rss_mb() - base_mb) * 2**20 / n_particles,
@@ -300,7 +343,8 @@ def main(argv=None) -> None:
             f"N = {r['particles']:>8d}  skin {skin:4.2f} h  {r['particle_steps_per_s']:.3g} particle-steps/s "
             f"({r['ns_per_particle_step']:.0f} ns each)  compile {r['compile_s']:.1f} s  "
             f"builds/step {r['list_builds_per_step']:.2f}  peak {r['peak_rss_mb']:.0f} MB "
-            f"({r['bytes_per_particle']:.0f} B/particle above baseline)",
+            f"({r['bytes_per_particle']:.0f} B/particle above baseline; XLA's count "
+            f"{r['xla_bytes_per_particle']:.0f} B/particle)",
             flush=True,
         )
         return r
@@ -346,6 +390,13 @@ def main(argv=None) -> None:
             r["effective_particle_steps_per_s"] = r["particles"] / per_step
             print(f"N = {r['particles']}: with the whole run's rebuilds {r['effective_particle_steps_per_s']:.3g} ps/s")
     ns = [1e9 / w["rate_median"] for w in sweeps if w["skin_over_h"] == args.skins[0]]
+    memory = marginal_memory([r for r in sizes if r["skin_over_h"] == args.skins[0]])
+    slope = memory["rss_slope_bytes_per_particle"]
+    print(
+        f"memory per particle: peak RSS slope {slope if slope is None else round(slope)} B "
+        f"(intercept {memory['rss_intercept_mb']} MB); XLA's count {memory['xla_bytes_per_particle_median']}",
+        flush=True,
+    )
     payload = {
         "scene": "dam-break",
         "precision": "float32",
@@ -354,6 +405,7 @@ def main(argv=None) -> None:
         "sizes": sizes,
         "rebuild_policy": policies,
         "cost_ratio_largest_to_smallest": ns[-1] / ns[0] if len(ns) > 1 else None,
+        "memory": memory,
         "profile_ms": next((r["profile_ms"] for r in sizes if "profile_ms" in r), None),
     }
     write(args.out, payload, results_dir(args))

@@ -5,6 +5,9 @@ difference of the final state, and the stepping time per step of both.
     python benchmarks/partition_2d.py [--devices 4] [--dx 0.01 0.005 0.0025] [--t-end 0.02]
     python benchmarks/partition_2d.py --smoke [--results DIR]   # the dam break at dx = 2 cm
 
+The smoke run's case is that of tests/test_partition.py (the same compiled programs, which
+the test session's compilation cache then holds once; conftest.py schedules the two together).
+
 Each case runs in a child process that sees ``--devices`` devices: the visible accelerators,
 or on the CPU that many forced host devices (``--xla_force_host_platform_device_count``,
 which share the machine's cores: they show what the partitioner's gathers cost, never a
@@ -35,6 +38,7 @@ def child(scene: str, dx: float, t_end: float, devices: int) -> dict:
 
     from jaxfsi.scenes import dam_break as db
     from jaxfsi.scenes import dam_break_elastic_wall as dbw
+    from jaxfsi.scenes.registry import get
     from jaxfsi.simulate import simulate, simulate_flow
 
     def run(d):
@@ -42,8 +46,8 @@ def child(scene: str, dx: float, t_end: float, devices: int) -> dict:
             p = db.DamBreakParams(t_end=t_end, snapshots=0)
             p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=dx))
             model, cfg, f0 = db.build(p)
-            steps = db.steps(p, model)
-            outs = [simulate_flow(model, cfg, f0, steps, progress=False, devices=d) for _ in range(2)]
+            steps, monitor = db.steps(p, model), get(scene).monitor(p)  # what `jaxfsi run` steps
+            outs = [simulate_flow(model, cfg, f0, steps, monitor=monitor, progress=False, devices=d) for _ in range(2)]
             fluid = outs[-1].state.fluid
             extra = {}
         else:

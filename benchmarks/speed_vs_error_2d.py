@@ -14,8 +14,9 @@ cumulative interface energy of each scheme.
     python benchmarks/speed_vs_error_2d.py [--dx 0.1] [--t-end 0.02] [--repeats 1] [--smoke] [--results DIR]
 
 Writes benchmarks/results/speed_vs_error_2d.json and speed_vs_error_2d.png (``--smoke``:
-0.2 ms, same-step and MGC m = 20, the runs of tests/test_hydrostatic_plate.py, to a temporary
-folder).
+0.2 ms, same-step and MGC m = 20 with the seed's near-wall options: the runs of the energy
+tests of tests/test_hydrostatic_plate.py, whose compiled programs the test session then shares;
+to a temporary folder).
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi.runner import energy_series  # noqa: E402
 from jaxfsi.scenes import hydrostatic_plate as hp  # noqa: E402
+from jaxfsi.scenes.tank_2d import SlopeKind, WallStateKind  # noqa: E402
 from jaxfsi.simulate import simulate  # noqa: E402
 
 
@@ -83,7 +85,10 @@ def main(argv=None):
     if args.smoke:
         args.t_end, args.repeats, args.ms, args.no_gc = 2e-4, 1, [20], True
     folder = results_dir(args)
-    base = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=args.dx), t_end=args.t_end, snapshots=0)
+    fluid = hp.FluidParams(dx=args.dx)
+    if args.smoke:  # the near-wall options of the plate's energy tests (their `pair`)
+        fluid = dataclasses.replace(fluid, wall_state=WallStateKind.PARTICLE, slopes=SlopeKind.RAW)
+    base = hp.HydrostaticPlateParams(fluid=fluid, t_end=args.t_end, snapshots=0)
     t0 = time.perf_counter()
     model, f0, s0 = hp.assemble(base)
     print(f"assembled in {time.perf_counter() - t0:.1f} s: {f0.x.shape[0]} particles")

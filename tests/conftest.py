@@ -22,63 +22,67 @@ jax.config.update("jax_enable_x64", True)
 #: the scheduling units of ``-n 2 --dist loadgroup``: a test file is one group (its module
 #: fixtures and the programs its tests compile stay in one worker), except the files in
 #: :data:`SPLIT`, one group per parameter (the benchmarks' smoke runs, each in its own
-#: process, and the notebooks: nothing to share, and together each is a long file). Their
-#: measured seconds on 2 cores (``JAXFSI_TEST_PROFILE``, summed per group) order the groups
-#: longest first, so that neither worker is left with a long group at the end
-#: (longest-processing-time scheduling). Measured in one run of the whole suite on a quiet
-#: machine (2026-12-18: 369 tests, 2,308 s of tests, 19 min 49 s); the groups under 10 s are
-#: not listed and count :data:`UNLISTED_S` (a new one: measure it).
+#: process, and the notebooks: nothing to share, and together each is a long file), and the
+#: groups :data:`JOINED` puts together. Their measured seconds on 2 cores
+#: (``JAXFSI_TEST_PROFILE``, summed per group) order the groups longest first, so that neither
+#: worker is left with a long group at the end (longest-processing-time scheduling). Measured
+#: in one run of the whole suite on a quiet machine (2026-12-23: 373 tests, 1,462 s of tests,
+#: 12 min 23 s; the joined smoke runs measured after joining); the groups under 8 s are not
+#: listed and count :data:`UNLISTED_S` (a new one: measure it).
 GROUP_SECONDS = {
-    "test_multistep.py": 255,
-    "test_compile_once.py": 219,
-    "test_fluid_2d_runs.py": 183,
-    "test_gradients_1d.py": 179,
-    "test_gradients_2d.py": 147,
-    "test_padding.py": 100,
-    "test_dam_break_elastic_wall.py": 97,
-    "test_benchmarks_smoke.py[fluid_2d.py]": 84,
-    "test_notebooks.py[04_identify_plate.ipynb]": 82,
-    "test_hydrostatic_plate.py": 80,
-    "test_solid_2d.py": 66,
-    "test_wall_cavity.py": 55,
-    "test_shock_1d.py": 50,
-    "test_benchmarks_smoke.py[gradients.py]": 47,
-    "test_identify_starts.py": 45,
-    "test_benchmarks_smoke.py[partition_2d.py]": 45,
-    "test_partition.py": 45,
-    "test_io_run.py": 44,
-    "test_cells.py": 41,
-    "test_sweep.py": 39,
-    "test_still_water.py": 34,
-    "test_resume.py": 33,
-    "test_notebooks.py[02_multistep.ipynb]": 25,
-    "test_benchmarks_smoke.py[dam_break_resolution.py]": 24,
-    "test_notebooks.py[06_sweep.ipynb]": 23,
-    "test_notebooks.py[03_identify_1d.ipynb]": 23,
-    "test_scenes_2d_io.py": 23,
-    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 20,
-    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 19,
-    "test_benchmarks_smoke.py[compile_times.py]": 19,
-    "test_benchmarks_smoke.py[speed_vs_error_2d.py]": 19,
-    "test_identify.py": 16,
-    "test_benchmarks_smoke.py[sweep_throughput.py]": 15,
-    "test_benchmarks_smoke.py[coupled_profile.py]": 14,
-    "test_benchmarks_smoke.py[hard_cases_1d.py]": 13,
-    "test_fluid_1d.py": 12,
-    "test_benchmarks_smoke.py[convergence_1d.py]": 11,
-    "test_fluid_2d.py": 10,
-    "test_coupled_2d_io.py": 10,
+    "test_multistep.py": 156,
+    "test_compile_once.py": 144,  # with the dam-break resolution smoke run (JOINED)
+    "test_gradients_2d.py": 127,
+    "test_gradients_1d.py": 116,
+    "test_fluid_2d_runs.py": 108,
+    "test_padding.py": 68,
+    "test_dam_break_elastic_wall.py": 67,
+    "test_hydrostatic_plate.py": 53,  # with the speed_vs_error_2d smoke run (JOINED)
+    "test_solid_2d.py": 41,
+    "test_benchmarks_smoke.py[fluid_2d.py]": 38,
+    "test_notebooks.py[04_identify_plate.ipynb]": 38,
+    "test_partition.py": 33,  # with the partition benchmark's smoke run (JOINED)
+    "test_still_water.py": 31,
+    "test_identify_starts.py": 28,
+    "test_wall_cavity.py": 27,
+    "test_shock_1d.py": 26,
+    "test_benchmarks_smoke.py[gradients.py]": 26,
+    "test_io_run.py": 23,
+    "test_cells.py": 22,
+    "test_sweep.py": 18,
+    "test_notebooks.py[03_identify_1d.ipynb]": 15,
+    "test_notebooks.py[02_multistep.ipynb]": 15,
+    "test_notebooks.py[06_sweep.ipynb]": 14,
+    "test_benchmarks_smoke.py[compile_times.py]": 14,
+    "test_resume.py": 14,
+    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 12,
+    "test_coupled_2d_io.py": 12,
+    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 12,
+    "test_benchmarks_smoke.py[coupled_profile.py]": 11,
+    "test_scenes_2d_io.py": 10,
+    "test_benchmarks_smoke.py[hard_cases_1d.py]": 10,
+    "test_identify.py": 10,
+    "test_fluid_1d.py": 10,
+    "test_benchmarks_smoke.py[sweep_throughput.py]": 8,
 }
 UNLISTED_S = 5
 #: files whose parametrized tests are scheduled one group per parameter set
 SPLIT = ("test_benchmarks_smoke.py", "test_notebooks.py")
+#: groups scheduled as one, because they compile the same programs in different processes:
+#: one after the other in one worker, the second finds them in the session's cache (run at
+#: the same time on the two workers, both would compile them)
+JOINED = {
+    "test_benchmarks_smoke.py[partition_2d.py]": "test_partition.py",
+    "test_benchmarks_smoke.py[speed_vs_error_2d.py]": "test_hydrostatic_plate.py",
+    "test_benchmarks_smoke.py[dam_break_resolution.py]": "test_compile_once.py",
+}
 
 
 def _group(item) -> str:
     name = item.path.name
     if name in SPLIT and hasattr(item, "callspec"):
-        return f"{name}[{item.callspec.id}]"
-    return name
+        name = f"{name}[{item.callspec.id}]"
+    return JOINED.get(name, name)
 
 
 def pytest_configure(config):

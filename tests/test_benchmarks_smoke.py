@@ -76,6 +76,8 @@ EXPECTED = {
             "sizes/*/particle_steps_per_s",
             "sizes/*/compile_s",
             "sizes/*/neighbour_build_s",
+            "sizes/*/xla_bytes_per_particle",
+            "memory/xla_bytes_per_particle_median/*",
             "rebuild_policy/*/list_builds_per_step",
             "profile_ms/*",
         ],
