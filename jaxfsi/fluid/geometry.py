@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -30,12 +31,18 @@ def lattice_block(lower, upper, dx: float) -> np.ndarray:
     return np.stack([gx.ravel(), gy.ravel()], axis=1)
 
 
+@jax.jit
+def _hydrostatic_density(eos: AbstractEOS, g, depth):
+    """The EOS's density (kg/m^3) under its hydrostatic pressure at ``depth`` (m), float32
+    unless x64 is on: one compiled program (as eager ops, a dozen compiles: 0.35 s of a cold run)."""
+    return eos.density(eos.hydrostatic_pressure(g, depth))
+
+
 def hydrostatic_state(x: np.ndarray, dx: float, eos: AbstractEOS, g: float, y_surface: float, dtype) -> FluidState:
     """Particles at rest at ``x`` (N, 2), each of volume ``dx^2``, with the hydrostatic
     pressure of the EOS below ``y_surface`` (Pa; ``g`` > 0 in m/s^2, gravity along -y;
     :meth:`~jaxfsi.fluid.eos.AbstractEOS.hydrostatic_pressure`) and its density."""
-    p = eos.hydrostatic_pressure(g, jnp.asarray(y_surface - np.asarray(x)[:, 1]))
-    rho = np.asarray(eos.density(jnp.asarray(p)), np.float64)  # float32 unless x64 is on
+    rho = np.asarray(_hydrostatic_density(eos, g, jnp.asarray(y_surface - np.asarray(x)[:, 1])), np.float64)
     omega = np.full(x.shape[0], dx * dx)
     return FluidState(
         x=jnp.asarray(x, dtype),

@@ -6,9 +6,11 @@ length ``h``; the support is ``2h`` (``q = r/h`` in ``[0, 2]``).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
@@ -62,13 +64,15 @@ class WendlandC2(eqx.Module):
         return self._sigma(h) / (h * h) * (5.0 * t**3)
 
 
+@functools.lru_cache(maxsize=64)
 def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     """Lattice gradient factor ``beta`` of a full, regular lattice of spacing ``dx``.
 
     ``beta I = sum_j omega_j (x_j - x_i) (x) grad_i W_ij`` (-> I in the continuum limit), with
     ``grad_i W_ij = dW/dr (x_i - x_j)/r``. On a lattice it is not 1 (0.9877 at ``h = 1.5 dx``
     in 1-D): waves then run at ``beta c0``. Dividing every ``grad W`` by ``beta`` (a constant,
-    so antisymmetry and conservation are kept) removes that error. Host-side NumPy.
+    so antisymmetry and conservation are kept) removes that error. Host-side NumPy; cached
+    per kernel and ratio (a kernel is hashable: its dimension).
     """
     dx = 1.0
     h = h_over_dx * dx
@@ -82,7 +86,8 @@ def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     r = np.linalg.norm(rel, axis=1)
     keep = r > 0
     rel, r = rel[keep], r[keep]
-    dwdr = np.asarray(kernel.dw(jnp.asarray(r), h), dtype=np.float64)
+    # one compiled program, not a dozen eager ops (each its own compile: 0.3 s of a cold run)
+    dwdr = np.asarray(jax.jit(kernel.dw)(jnp.asarray(r), h), dtype=np.float64)
     grad_i = dwdr[:, None] * (-rel) / r[:, None]  # grad_i W_ij, (x_i - x_j) = -rel
     omega = dx**kernel.dim
     tensor = omega * np.einsum("pa,pb->ab", rel, grad_i)

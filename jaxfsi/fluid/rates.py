@@ -15,6 +15,8 @@ velocities.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -320,14 +322,18 @@ def wall_presence(model: SPHALE, geom) -> Array:
     return jnp.minimum(sigma * model.h / _flat_wall_sum(model.kernel, PRESENCE_DISTANCE), 1.0)
 
 
+@functools.lru_cache(maxsize=16)
 def _flat_wall_sum(kernel, y: float) -> float:
     """``h sum_k s_k W_ik`` of a particle at distance ``y h`` from an infinite flat wall
-    (``h int W(h sqrt(y^2 + t^2), h) dt``, independent of ``h`` in 2-D; 1-D: ``h W(y h, h)``)."""
+    (``h int W(h sqrt(y^2 + t^2), h) dt``, independent of ``h`` in 2-D; 1-D: ``h W(y h, h)``).
+    Cached per kernel (hashable: its dimension) and distance: a constant, evaluated once per
+    process as one compiled program, not a dozen eager ops at every trace."""
     with jax.ensure_compile_time_eval():  # a constant of the kernel, also inside a trace
+        w = jax.jit(kernel.w)
         if kernel.dim == 1:
-            return float(kernel.w(jnp.asarray(y), 1.0))
+            return float(w(jnp.asarray(y), 1.0))
         t = np.linspace(-np.sqrt(4.0 - y * y), np.sqrt(4.0 - y * y), 2001)  # the support: y^2 + t^2 <= 4
-        return float(np.trapezoid(np.asarray(kernel.w(jnp.asarray(np.sqrt(y * y + t * t)), 1.0)), t))
+        return float(np.trapezoid(np.asarray(w(jnp.asarray(np.sqrt(y * y + t * t)), 1.0)), t))
 
 
 def _slope_fix(model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, relation: WallRelation, fix):

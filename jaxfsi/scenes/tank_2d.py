@@ -11,6 +11,7 @@ import dataclasses
 import enum
 import math
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -219,7 +220,13 @@ def wall_rows(x: np.ndarray, tank: TankParams, radius: float) -> int:
 
 def pressure_field(model: flow.FlowModel, fluid) -> np.ndarray:
     """Particle pressures (Pa), (N,)."""
-    return np.asarray(model.fluid.eos.pressure(fluid.rho))
+    return np.asarray(_pressures(model.fluid.eos, fluid))
+
+
+@jax.jit
+def _pressures(eos, fluid):
+    # one compiled program (as eager ops: a dozen compiles, 0.4 s of a cold still-tank run)
+    return eos.pressure(fluid.rho)
 
 
 def n_steps(t_end: float, dt: float) -> int:
