@@ -6,7 +6,7 @@ Each measurement is a fresh process (``--child``), as a user's ``jaxfsi run`` is
 run at their default parameters to a short end time (the compiled chunk does not depend on
 the end time: jaxfsi.hostloop.CHUNK_ROWS).
 
-    python benchmarks/compile_times.py            # all five scenes -> benchmarks/results/compile_times.json
+    python benchmarks/compile_times.py [--repeats 3]   # all five scenes -> benchmarks/results/compile_times.json
     python benchmarks/compile_times.py --smoke    # shock-1d, tiny, JSON to a temporary directory
 """
 
@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -141,6 +142,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--smoke", action="store_true", help="shock-1d only, tiny; JSON to a temporary directory")
     ap.add_argument("--scenes", nargs="*", default=None)
+    ap.add_argument("--repeats", type=int, default=3, help="cold/warm pairs per scene, interleaved (medians)")
     ap.add_argument("--out", default=None, help="JSON path (default: benchmarks/results/compile_times.json)")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--sets", default="{}", help=argparse.SUPPRESS)
@@ -149,42 +151,66 @@ def main(argv=None) -> int:
     if args.child:
         print(json.dumps(child(args.child, json.loads(args.sets), args.ops)))
         return 0
+    if args.smoke:
+        args.repeats = 1
     table = SMOKE if args.smoke else {k: v for k, v in SHORT.items() if not args.scenes or k in args.scenes}
     out = Path(args.out) if args.out else None
     if out is None:
         out = Path(tempfile.mkdtemp()) / "compile_times.json" if args.smoke else HERE / "results" / "compile_times.json"
+    # rounds interleaved across the scenes (round r runs every scene once, cold then warm),
+    # so that a machine whose speed drifts slows every scene alike; medians over the rounds
+    runs: dict[str, list[tuple[dict, dict]]] = {name: [] for name in table}
+    for r in range(args.repeats):
+        for name, sets in table.items():
+            with tempfile.TemporaryDirectory(prefix="jaxfsi-xla-") as cache:
+                cold = measure(name, sets, Path(cache), ops=(r == 0))
+                warm = measure(name, sets, Path(cache), ops=False)
+            runs[name].append((cold, warm))
+            c, w = cold["compile_time_s"], warm["compile_time_s"]
+            print(f"round {r + 1}: {name:24s} cold {c:6.1f} s  warm {w:5.2f} s", flush=True)
     rows = {}
     for name, sets in table.items():
-        with tempfile.TemporaryDirectory(prefix="jaxfsi-xla-") as cache:
-            cold = measure(name, sets, Path(cache), ops=True)
-            warm = measure(name, sets, Path(cache), ops=False)
+        pairs = runs[name]
+        colds = [c["compile_time_s"] for c, _ in pairs]
+        warms = [w["compile_time_s"] for _, w in pairs]
+        cold_s, warm_s = statistics.median(colds), statistics.median(warms)
+        cold = min((c for c, _ in pairs), key=lambda c: abs(c["compile_time_s"] - cold_s))  # the median run
+        warm = min((w for _, w in pairs), key=lambda w: abs(w["compile_time_s"] - warm_s))
         target = TARGETS[name]
         rows[name] = {
             "overrides": sets,
-            "cold_compile_s": cold["compile_time_s"],
-            "warm_compile_s": warm["compile_time_s"],
+            "cold_compile_s": cold_s,
+            "warm_compile_s": warm_s,
+            "cold_runs_s": colds,
+            "warm_runs_s": warms,
             "warm_cache": warm["compile_cache"],
             "backend_compiles": cold["backend_compiles"],
             "cold_compile_by_function_s": cold["compile_by_function_s"],
             "cold_compile_rest_s": cold["compile_rest_s"],
             "warm_compile_by_function_s": warm["compile_by_function_s"],
-            "hlo_ops_step_chunk": cold["hlo_ops"],
-            "time_per_step_s": {"cold_process": cold["time_per_step_s"], "warm_process": warm["time_per_step_s"]},
+            "hlo_ops_step_chunk": pairs[0][0]["hlo_ops"],
+            "time_per_step_s": {
+                "cold_process": statistics.median(c["time_per_step_s"] for c, _ in pairs),
+                "warm_process": statistics.median(w["time_per_step_s"] for _, w in pairs),
+            },
             "steps": cold["steps"],
             "target_cold_s": target,
-            "cold_target_met": cold["compile_time_s"] <= target,
-            "warm_target_met": warm["compile_time_s"] <= 2.0,
-            "cold_miss": what_is_left(name, cold["compile_by_function_s"], cold["compile_time_s"], target),
+            "cold_target_met": cold_s <= target,
+            "warm_target_met": warm_s <= 2.0,
+            "cold_miss": what_is_left(name, cold["compile_by_function_s"], cold_s, target),
         }
         print(
-            f"{name:24s} cold {cold['compile_time_s']:6.1f} s  warm {warm['compile_time_s']:5.2f} s"
-            f" ({warm['compile_cache']})  hlo ops {cold['hlo_ops']:6d}  step {1e3 * warm['time_per_step_s']:8.3f} ms",
+            f"{name:24s} cold {cold_s:6.1f} s (runs {min(colds):.1f}-{max(colds):.1f})  warm {warm_s:5.2f} s"
+            f" ({warm['compile_cache']})  hlo ops {rows[name]['hlo_ops_step_chunk']:6d}"
+            f"  step {1e3 * rows[name]['time_per_step_s']['warm_process']:8.3f} ms",
             flush=True,
         )
     import jax
 
     doc = {
-        "what": "compile time per scene: cold (empty persistent cache, fresh process) and warm (second process)",
+        "what": "compile time per scene: cold (empty persistent cache, fresh process) and warm (second process); "
+        "medians of the interleaved rounds",
+        "repeats": args.repeats,
         "machine": f"{os.cpu_count()} CPUs",
         "jax_version": jax.__version__,
         "date": time.strftime("%Y-%m-%d"),
