@@ -38,8 +38,16 @@ def _static(pressure, span, thickness, rho, E, nu, nx, ny, facets_per_edge, g) -
     wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(facets_per_edge))
     f_ext = _load(wet, model.mesh.X, model.f_body, pressure)
     u = so.solve_static(model.mesh, model.free, f_ext)
+    u = np.asarray(u)
     mid, top = float(u[_midspan_node(mesh, "centre"), 1]), float(u[_midspan_node(mesh, "top"), 1])
-    return mid, top, float(model.mesh.stored_energy(u))
+    return mid, top, float(_stored_energy(model.mesh, u))
+
+
+@jax.jit
+def _stored_energy(mesh, u):
+    """The mesh's strain energy (J per m of depth) at ``u``: one compiled program (op by op,
+    about 20 compiles: 1 s of a cold run)."""
+    return mesh.stored_energy(u)
 
 
 def column_pressure(p: HydrostaticPlateParams) -> float:
