@@ -158,6 +158,7 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         t0 = time.perf_counter()
         jax.block_until_ready(build(state.fluid.x))
         bt.append(time.perf_counter() - t0)
+    xla = _xla_bytes(compiled)
     res = {
         "particles": n_particles,
         "padded_to": int(state.lists.pairs.idx.shape[1]),
@@ -174,8 +175,8 @@ def child(dx: float, skin: float, steps: int, repeats: int, profile: bool, pad_m
         "compile_s": compile_s,
         "list_builds_per_step": builds / steps,
         "overflow": bool(out.lists.overflow),
-        "xla_bytes": _xla_bytes(compiled),
-        "xla_bytes_per_particle": _xla_bytes(compiled)["total"] / n_particles,
+        "xla_bytes": xla,
+        "xla_bytes_per_particle": xla["total"] / n_particles,
         "peak_rss_mb": _rss_mb(),
         "baseline_rss_mb": base_mb,
         "bytes_per_particle": (_rss_mb() - base_mb) * 2**20 / n_particles,

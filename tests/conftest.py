@@ -27,7 +27,7 @@ jax.config.update("jax_enable_x64", True)
 #: (``JAXFSI_TEST_PROFILE``, summed per group) order the groups longest first, so that neither
 #: worker is left with a long group at the end (longest-processing-time scheduling). Measured
 #: in one run of the whole suite on a quiet machine (2026-12-23: 373 tests, 1,462 s of tests,
-#: 12 min 23 s; the joined smoke runs measured after joining); the groups under 8 s are not
+#: 12 min 22 s; the joined smoke runs measured after joining); the groups under 8 s are not
 #: listed and count :data:`UNLISTED_S` (a new one: measure it).
 GROUP_SECONDS = {
     "test_multistep.py": 156,
