@@ -85,8 +85,9 @@ def hlo_ops(name: str, params) -> int:
         text = sim._flow_chunk.lower(model, cfg, monitor, state, jnp.int32(1), length=rows).as_text()
     else:
         model, scheme, f0, s0 = built
-        aux, state, _ = sim._coupled_start(model, scheme, f0, s0)
-        text = sim._coupled_chunk.lower(model, scheme, aux, state, jnp.int32(1), length=rows).as_text()
+        program = scheme.traced_ratio()  # as the host loop's programs take it
+        aux, state, _ = sim._coupled_start(model, program, f0, s0)
+        text = sim._coupled_chunk.lower(model, program, aux, state, jnp.int32(1), length=rows).as_text()
     return sum(1 for line in text.splitlines() if " = " in line and not line.lstrip().startswith("//"))
 
 

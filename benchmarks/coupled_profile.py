@@ -107,15 +107,16 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
     scene = get(name)
     params = unflatten(scene.params, sets)
     model, scheme, f0, s0 = scene.build(params)
-    aux, st, _ = sim._coupled_start(model, scheme, f0, s0)
-    st, _ = sim._coupled_chunk(model, scheme, aux, st, jnp.int32(warm_steps), length=CHUNK_ROWS)
+    program = scheme.traced_ratio()  # the scheme as the host loop's programs take it
+    aux, st, _ = sim._coupled_start(model, program, f0, s0)
+    st, _ = sim._coupled_chunk(model, program, aux, st, jnp.int32(warm_steps), length=CHUNK_ROWS)
     moving = isinstance(scheme, MovingInterface)
     inner = scheme.inner if moving else scheme
 
     # the whole macro step: the host loop's compiled chunk, all rows steps
     n = CHUNK_ROWS
     t_chunk, cpu_chunk = _times(
-        lambda: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(n), length=n), (), max(3, repeat // 6)
+        lambda: sim._coupled_chunk(model, program, aux, st, jnp.int32(n), length=n), (), max(3, repeat // 6)
     )
     parts, counts = {}, {}
     now = model
@@ -187,7 +188,7 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
     counts["records"] = 1
     parts_per_step = {k: parts[k] * counts[k] for k in parts}
     step = t_chunk / n
-    traced = in_chunk(lambda k: sim._coupled_chunk(model, scheme, aux, st, jnp.int32(k), length=k))
+    traced = in_chunk(lambda k: sim._coupled_chunk(model, program, aux, st, jnp.int32(k), length=k))
     return {
         "scene": name,
         "overrides": sets,

@@ -5,10 +5,11 @@ Compiled once per structure: the chunk, the start (``prepare`` + ``init`` + the 
 record, one program) and the coupled runs' list rebuild are module-level ``jax.jit`` functions whose
 arguments are the model, the scheme (or search configuration) and the state. Their array
 leaves (moduli, densities, sound speed, loads, time steps) are traced; their static fields
-(step ratio ``m``, list capacities, counts through the array shapes, dtype) and the chunk
-length make the compiled signature. A second run in the same process that changes only
-physical values therefore compiles nothing; one that changes a count, ``m`` or a capacity
-compiles its own programs.
+(list capacities, counts through the array shapes, dtype) and the chunk length make the
+compiled signature. The step ratio ``m`` is traced too (:meth:`AbstractScheme.traced_ratio`:
+the micro-step loops are while loops here, where nothing is differentiated). A second run in
+the same process that changes only physical values or ``m`` therefore compiles nothing; one
+that changes a count or a capacity compiles its own programs.
 """
 
 from __future__ import annotations
@@ -171,14 +172,20 @@ class CoupledProgram(ChunkProgram):
             return state
         return partition.place(state, self.mesh, self.fluid0.x.shape[0], state.lists.pairs.idx.shape[1])
 
+    @property
+    def _traced(self) -> AbstractScheme:
+        """The scheme as the compiled programs take it: its step ratio traced (one program for
+        every ``m``; the host loop only runs forward)."""
+        return self.scheme.traced_ratio()
+
     def start(self):
-        self.aux, state, rec = _coupled_start(self.model, self.scheme, self.fluid0, self.solid0)
+        self.aux, state, rec = _coupled_start(self.model, self._traced, self.fluid0, self.solid0)
         rec0 = {k: v[None] for k, v in records_to_numpy(jax.device_get(rec)).items()}
         self.scale = energy_scale(rec0)
         return state, rec0
 
     def chunk(self, state, n, length):
-        return _coupled_chunk(self.model, self.scheme, self.aux, self._placed(state), jnp.int32(n), length=length)
+        return _coupled_chunk(self.model, self._traced, self.aux, self._placed(state), jnp.int32(n), length=length)
 
     def flatten(self, records):
         return records_to_numpy(jax.device_get(records))
@@ -201,7 +208,7 @@ class CoupledProgram(ChunkProgram):
 
     def regrow(self, state, lists):
         self.grow(lists)
-        return _coupled_rebuilt(self.model, self.scheme, state)
+        return _coupled_rebuilt(self.model, self._traced, state)
 
     def host_values(self) -> dict:
         return {"scale": self.scale, "capacities": capacities(getattr(self.scheme, "search", None))}
@@ -211,7 +218,7 @@ class CoupledProgram(ChunkProgram):
         caps = host.get("capacities")
         if caps is not None and caps != capacities(self.scheme.search):
             self.scheme = dataclasses.replace(self.scheme, search=with_capacities(self.scheme.search, caps))
-            state = _coupled_rebuilt(self.model, self.scheme, state)
+            state = _coupled_rebuilt(self.model, self._traced, state)
         return state
 
 

@@ -1,6 +1,6 @@
 """Compiled once per structure: a second run in the same process that changes only physical
-values (moduli, densities, sound speed, end time) compiles nothing; one that changes the
-structure (a step ratio ``m``) compiles its own chunk. Counted with the backend-compile
+values (moduli, densities, sound speed, end time) or the step ratio ``m`` compiles nothing;
+one that changes the structure (a mesh size) compiles its own chunk and start. Counted with the backend-compile
 events of :mod:`jax.monitoring` (:class:`jaxfsi.compilation.CompileMeter`). And the
 persistent compilation cache: on by default, off on request, never an error."""
 
@@ -110,12 +110,46 @@ def test_overlapping_compile_events_count_once():
     assert 0 < m.stats.seconds <= time.perf_counter() - t0
 
 
-def test_a_new_step_ratio_is_a_new_compile_of_the_chunk_only():
+def test_a_new_step_ratio_compiles_nothing_a_new_mesh_compiles_the_chunk_and_start():
+    """The step ratio ``m`` is traced in the host loop's programs (the micro-step loops are
+    while loops there): a run at another ``m`` compiles nothing. A bar of another element
+    count is another structure: its chunk and its start are compiled anew (and the build's
+    few eager operations on arrays of the new size), no other program of the run."""
     base = {"fluid.particles": 100, "solid.elements": 10, "t_end": 2e-4, "scheme": "mgc"}
-    _run("shock-1d", {**base, "m": 2})
-    _, c = _run("shock-1d", {**base, "m": 4, "solid.E": 3e10})
-    # m is static (the micro-step loop's length): the chunk and the start are compiled anew
-    assert 1 <= c.backend_compiles <= 2 and all("_coupled" in n for n in c.names), c.names
+    s2, _ = _run("shock-1d", {**base, "m": 2})
+    s4, c = _run("shock-1d", {**base, "m": 4, "solid.E": 3e10})
+    assert (s2["m"], s4["m"]) == (2, 4)
+    assert c.backend_compiles == 0, c.names
+    _, c = _run("shock-1d", {**base, "m": 4, "solid.elements": 12})
+    programs = sorted(n for n in c.names if n.startswith("jit(_"))
+    assert programs == ["jit(_coupled_chunk)", "jit(_coupled_start)"], c.names
+
+
+@pytest.mark.parametrize("kind", ["gc", "fluid-gc"])
+def test_the_traced_ratio_runs_the_static_ratio_steps(kind):
+    """The host loop's programs (``m`` traced, while loops, sums in the loop's carry) give the
+    records of the differentiable rollout (``m`` static, scans) to 1e-12 relative."""
+    import dataclasses
+
+    import jax
+    import numpy as np
+
+    from jaxfsi.diff import NoCheckpoint, rollout
+    from jaxfsi.scenes import shock_1d as sc
+    from jaxfsi.simulate import simulate
+
+    p = sc.Shock1DParams(snapshots=0, scheme=sc.SchemeKind(kind), m=3)
+    p = dataclasses.replace(
+        p, fluid=dataclasses.replace(p.fluid, particles=100), solid=dataclasses.replace(p.solid, elements=10)
+    )
+    model, scheme, f0, s0 = sc.build(p)
+    assert scheme.m_ratio == 3 and scheme.traced_ratio().m_ratio is None
+    ref = simulate(model, scheme, f0, s0, 20, progress=False).records
+    _, rec = jax.jit(lambda mo: rollout(mo, scheme, f0, s0, 20, NoCheckpoint()))(model)
+    for name in ("u_interface", "p_interface", "work_fluid", "work_solid", "interface_impulse_fluid"):
+        a, b = np.asarray(getattr(rec, name)), ref[name]
+        assert a.shape == b.shape and a.shape[0] == 21
+        assert np.max(np.abs(a - b)) <= 1e-12 * np.max(np.abs(b)), name
 
 
 def _cli(tmp_path, cache, *extra):

@@ -130,7 +130,7 @@ def test_refresh_at_the_step_end_equals_a_refresh_at_the_step_start(reused):
         return dataclasses.replace(new, lists=lists)
 
     # the other way is the run's own compiled chunk (three rows of it): nothing to compile
-    b = _coupled_chunk(model, scheme, None, out.state, jnp.int32(3), length=CHUNK_ROWS)[0]
+    b = _coupled_chunk(model, scheme.traced_ratio(), None, out.state, jnp.int32(3), length=CHUNK_ROWS)[0]
     assert int(b.n) == int(out.state.n) + 3
     a = out.state
     for _ in range(3):

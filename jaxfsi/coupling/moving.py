@@ -86,6 +86,9 @@ class MovingInterface(AbstractScheme):
     def dt_macro(self):
         return self.inner.dt_macro
 
+    def traced_ratio(self) -> MovingInterface:
+        return dataclasses.replace(self, inner=self.inner.traced_ratio())
+
     def solid_energy(self, model: CoupledModel, solid: SolidState):
         return self.inner.solid_energy(model, solid)
 

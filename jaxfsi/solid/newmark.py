@@ -96,20 +96,21 @@ def step(model: SolidModel, s: SolidState, dt, f_ext: Array) -> SolidState:
 
 
 @part("solid_micro")
-def leapfrog(model: SolidModel, s: SolidState, dt, f_ext: Array, m: int) -> SolidState:
+def leapfrog(model: SolidModel, s: SolidState, dt, f_ext: Array, m: int | Array) -> SolidState:
     """``m`` explicit Newmark steps of length ``dt`` under the constant load ``f_ext``.
 
     With ``w = v + dt/2 a`` a Newmark step is ``u' = u + dt w``, ``a' = M^-1 (f - f_int(u'))``,
     ``w' = w + dt a'``: exact algebra, so the same states as ``m`` calls of :func:`step` up to
     round-off (``v = w - dt/2 a`` at the end). ``s.a`` must already be the acceleration under
-    ``f_ext`` at ``s.u``.
+    ``f_ext`` at ``s.u``. ``m`` a Python int: a scan (reverse-mode differentiable); a traced
+    integer: a while loop (forward mode only).
     """
 
-    def body(c, _):
+    def body(_, c):
         u, w = c
         u1 = u + dt * w
-        return (u1, w + dt * model.accel(u1, f_ext)), None
+        return u1, w + dt * model.accel(u1, f_ext)
 
-    u, w = jax.lax.scan(body, (s.u, s.v + 0.5 * dt * s.a), None, length=m)[0]
+    u, w = jax.lax.fori_loop(0, m, body, (s.u, s.v + 0.5 * dt * s.a))
     a = model.accel(u, f_ext)
     return SolidState(u=u, v=w - 0.5 * dt * a, a=a)

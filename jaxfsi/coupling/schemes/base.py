@@ -1,9 +1,11 @@
 """Base class of the coupling schemes: each is a small type with its step sizes as fields
-(``dt_f``, differentiable leaves) and its step ratio ``m`` static."""
+(``dt_f``, differentiable leaves) and its step ratio ``m`` static, or traced in the forward
+programs of the host loop (:meth:`AbstractScheme.traced_ratio`)."""
 
 from __future__ import annotations
 
 import abc
+import dataclasses
 
 import equinox as eqx
 import jax.numpy as jnp
@@ -45,6 +47,13 @@ class AbstractScheme(eqx.Module):
     @abc.abstractmethod
     def m(self) -> int:
         """Step ratio (1 for same-step schemes)."""
+
+    def traced_ratio(self) -> AbstractScheme:
+        """The scheme as the host loop's forward programs take it: a step ratio ``m`` as a
+        traced integer leaf rather than a static field, so that one compiled program serves
+        every ``m`` (its micro-step loops are then while loops: forward mode only). Schemes
+        without a ratio are returned as they are."""
+        return self
 
     @property
     def dt_macro(self):
@@ -169,24 +178,51 @@ def fluid_side(model: CoupledModel, facets, p_h: Array, v_fb_h: Array, dt_f) -> 
     }
 
 
-def summed(micro: dict) -> dict:
-    """:func:`fluid_side` outputs stacked over micro-steps, summed (``p`` averaged)."""
-    return {k: (jnp.mean(v, axis=0) if k == "p" else jnp.sum(v, axis=0)) for k, v in micro.items()}
+def no_fluid_side(K: int, d: int, dtype) -> dict:
+    """Zeros in the layout of :func:`fluid_side` (``K`` interface facets, ``d`` dimensions):
+    the start of a sum over micro-steps."""
+    zero, zd = jnp.zeros((), dtype), jnp.zeros(d, dtype)
+    return {
+        "p": jnp.zeros(K, dtype),
+        "work_fluid": zero,
+        "work_walls": zero,
+        "wall_impulse": zd,
+        "interface_impulse_fluid": zd,
+    }
+
+
+def summed(total: dict, m) -> dict:
+    """:func:`fluid_side` outputs summed over ``m`` micro-steps (``total``), ``p`` averaged."""
+    return {k: (v / m if k == "p" else v) for k, v in total.items()}
 
 
 class _RatioScheme(AbstractScheme):
-    """A scheme with a macro step ``dt`` (s) and a static integer step ratio ``m``."""
+    """A scheme with a macro step ``dt`` (s) and an integer step ratio ``m``.
+
+    ``m_ratio`` is static: the micro-step loops (``lax.fori_loop`` over ``m``) are then scans,
+    reverse-mode differentiable, and each ``m`` is a program of its own. :meth:`traced_ratio`
+    moves it to ``m_traced``, an int32 leaf (``m_ratio`` None): the loops become while loops,
+    forward mode only, and one program serves every ``m``. :attr:`m` is whichever is set."""
 
     dt: Array | float
-    m_ratio: int = eqx.field(static=True, default=1)
+    m_ratio: int | None = eqx.field(static=True, default=1)
+    m_traced: Array | None = None
 
     def __check_init__(self):
-        if not isinstance(self.m_ratio, int) or self.m_ratio < 1:
+        if self.m_traced is not None:
+            if self.m_ratio is not None:
+                raise ValueError("a scheme's step ratio is either static (m_ratio) or traced (m_traced), not both")
+        elif not isinstance(self.m_ratio, int) or self.m_ratio < 1:
             raise ValueError(f"m must be an integer >= 1 (got {self.m_ratio!r})")
 
     @property
-    def m(self) -> int:
-        return self.m_ratio
+    def m(self) -> int | Array:
+        return self.m_ratio if self.m_traced is None else self.m_traced
+
+    def traced_ratio(self) -> _RatioScheme:
+        if self.m_traced is not None:
+            return self
+        return dataclasses.replace(self, m_ratio=None, m_traced=jnp.asarray(self.m_ratio, dtype=jnp.int32))
 
 
 class SolidFinerScheme(_RatioScheme):
@@ -198,7 +234,7 @@ class SolidFinerScheme(_RatioScheme):
 
     @property
     def dt_s(self):
-        return self.dt / self.m_ratio
+        return self.dt / self.m
 
 
 class FluidFinerScheme(_RatioScheme):
@@ -206,7 +242,7 @@ class FluidFinerScheme(_RatioScheme):
 
     @property
     def dt_f(self):
-        return self.dt / self.m_ratio
+        return self.dt / self.m
 
     @property
     def dt_s(self):

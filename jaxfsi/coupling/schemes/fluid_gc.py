@@ -33,7 +33,7 @@ from ...solid import newmark
 from ...solid.state import SolidState
 from ..interface import solve_multiplier
 from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure, newmark_operator, stage_cache
-from .base import FluidFinerScheme, fluid_side, summed
+from .base import FluidFinerScheme, fluid_side, no_fluid_side, summed
 
 
 class FluidGCAux(eqx.Module):
@@ -56,9 +56,9 @@ class FluidGC(FluidFinerScheme):
         a_free = solid.accel(s0.u, jnp.zeros_like(s0.u))
         V0 = itf.B(s0.v + 0.5 * self.dt * a_free)
 
-        def micro(carry, j):
-            y, cache, v_prev = carry
-            tau = j * dt_f
+        def micro(j, carry):
+            y, cache, v_prev, total = carry
+            tau = j.astype(s0.u.dtype) * dt_f
             r0, _, _ = fluid_rates(model, y, cache, v_prev)
             y_half = fr.advance(y, r0, 0.5 * dt_f)
             c_half = stage_cache(model, y_half, s0.u + (tau + 0.5 * dt_f) * s0.v)
@@ -68,12 +68,13 @@ class FluidGC(FluidFinerScheme):
             r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V_j)
             y1 = fr.advance(y, r1, dt_f)
             out = fluid_side(model, c_half.facets, p_h, v_fb_h, dt_f)
-            return (y1, stage_cache(model, y1, s0.u + (tau + dt_f) * s0.v), V_j), out
+            cache1 = stage_cache(model, y1, s0.u + (tau + dt_f) * s0.v)
+            return y1, cache1, V_j, jax.tree.map(jnp.add, total, out)
 
-        (fluid1, _, _), out = jax.lax.scan(
-            micro, (st.fluid, st.cache, itf.B(s0.v)), jnp.arange(self.m_ratio, dtype=s0.u.dtype)
-        )
-        out = summed(out)
+        # summed in the carry over the micro-steps (a traced m: no stacked outputs)
+        zero = no_fluid_side(model.n_interface, s0.u.shape[1], s0.u.dtype)
+        fluid1, _, _, total = jax.lax.fori_loop(0, self.m, micro, (st.fluid, st.cache, itf.B(s0.v), zero))
+        out = summed(total, self.m)
         p_bar = out["p"]
         f = itf.Lp(p_bar, n_nodes)
         rebased = SolidState(u=s0.u, v=s0.v, a=solid.accel(s0.u, f))

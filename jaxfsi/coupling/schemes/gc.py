@@ -84,10 +84,10 @@ class GC(_SolidFinerBase):
         # v_free = w + dt_s/2 a_free; w' = w + dt_s a'. The records the macro step needs (the
         # mean wall velocity and pressure, the interface work and impulse) are summed in the
         # carry instead of stacked per micro-step.
-        m = self.m_ratio
+        m = self.m
         zero = jnp.zeros_like(st.solid.u)
 
-        def micro(c, _):
+        def micro(_, c):
             u, w, _, sums = c
             u1 = u + dt_s * w
             a_free = solid.accel(u1, zero)
@@ -95,11 +95,11 @@ class GC(_SolidFinerBase):
             a1 = load.accel(a_free, lam)
             V = itf.B(w + 0.5 * dt_s * a1)
             step = (V, lam, dt_s * jnp.sum(itf.S * lam * V), dt_s * load.force(lam))
-            return (u1, w + dt_s * a1, lam, jax.tree.map(jnp.add, sums, step)), None
+            return u1, w + dt_s * a1, lam, jax.tree.map(jnp.add, sums, step)
 
         sums = (jnp.zeros_like(g), jnp.zeros_like(g), jnp.zeros((), g.dtype), jnp.zeros(zero.shape[1], g.dtype))
         w0 = st.solid.v + 0.5 * dt_s * st.solid.a
-        carry = part("solid_micro")(jax.lax.scan)(micro, (st.solid.u, w0, st.lam, sums), None, length=m)[0]
+        carry = part("solid_micro")(jax.lax.fori_loop)(0, m, micro, (st.solid.u, w0, st.lam, sums))
         u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = carry
         a_m = load.accel(solid.accel(u_m, zero), lam_last)
         solid1 = SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m)
@@ -130,7 +130,7 @@ class GCInterpolated(_SolidFinerBase):
     name: ClassVar[str] = "gc-interpolated"
 
     def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
-        itf, solid, dt_s, m = model.interface, model.solid, self.dt_s, self.m_ratio
+        itf, solid, dt_s, m = model.interface, model.solid, self.dt_s, self.m
         n_nodes = st.solid.u.shape[0]
         iface, _, _ = model.slices()
         y_half, c_half = self._predictor(model, st)
@@ -140,16 +140,17 @@ class GCInterpolated(_SolidFinerBase):
         v_end = 2.0 * v_half - v0
         C_inv = jnp.linalg.inv(aux.C)
 
-        def micro(s, j):
+        def micro(j, c):
+            s, _, w, imp = c
             pre = newmark.predict(solid, s, dt_s)
-            target = v0 + (j + 1.0) / m * (v_end - v0)
+            target = v0 + (j + 1).astype(v0.dtype) / m * (v_end - v0)
             lam = C_inv @ (target - itf.B(pre.v_free))
             f = itf.Lp(lam, n_nodes)
             s1 = newmark.correct(solid, s, pre, dt_s, f)
-            return s1, (lam, dt_s * jnp.sum(itf.S * lam * itf.B(s1.v)), dt_s * jnp.sum(f, axis=0))
+            return s1, lam, w + dt_s * jnp.sum(itf.S * lam * itf.B(s1.v)), imp + dt_s * jnp.sum(f, axis=0)
 
-        solid1, (lam, w, imp) = jax.lax.scan(micro, st.solid, jnp.arange(m, dtype=st.solid.u.dtype))
-        lam_last = lam[-1]
+        zero, zd = jnp.zeros((), v0.dtype), jnp.zeros(st.solid.u.shape[1], v0.dtype)
+        solid1, lam_last, w, imp = jax.lax.fori_loop(0, m, micro, (st.solid, st.lam, zero, zd))
         V = (rel.g[iface] - lam_last) / rel.K[iface]  # the fluid is given the last micro-step's pressure
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V)
         fluid1 = fr.advance(st.fluid, r1, self.dt)
@@ -165,7 +166,7 @@ class GCInterpolated(_SolidFinerBase):
             self.dt,
             lam=lam_last,
             p_end=interface_pressure(model, c1, itf.B(solid1.v)),
-            work_solid=jnp.sum(w),
-            impulse_solid=jnp.sum(imp, axis=0),
+            work_solid=w,
+            impulse_solid=imp,
         )
         return new, rec

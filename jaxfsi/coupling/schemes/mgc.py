@@ -37,9 +37,9 @@ from ..system import CoupledModel, CoupledState, fluid_rates, interface_pressure
 from .base import SolidFinerScheme
 
 
-def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int) -> SolidState:
+def micro_steps(model: CoupledModel, s: SolidState, lam: Array, dt_s, m: int | Array) -> SolidState:
     """``m`` explicit Newmark micro-steps under the constant interface load ``L_p lam``, with
-    ``a`` re-based on that load first. A ``lax.scan`` of :func:`newmark.leapfrog` steps: under
+    ``a`` re-based on that load first. A loop of :func:`newmark.leapfrog` steps: under
     a load that is constant over the scan, explicit Newmark is the leapfrog recursion on
     ``(u, w = v + dt/2 a)``, the same algorithm with one array fewer to update per micro-step
     (docs/performance.md §4)."""
@@ -61,7 +61,7 @@ class MGC(SolidFinerScheme):
 
     def _response(self, model: CoupledModel, s: SolidState):
         def run(lam):
-            return micro_steps(model, s, lam, self.dt_s, self.m_ratio)
+            return micro_steps(model, s, lam, self.dt_s, self.m)
 
         zero = jnp.zeros(model.n_interface, dtype=s.u.dtype)
         free, lin = jax.linearize(run, zero)
@@ -90,7 +90,7 @@ class MGC(SolidFinerScheme):
         c_half = stage_cache(model, y_half, st.solid.u + 0.5 * dt * st.solid.v)
         zero = jnp.zeros(model.n_interface, dtype=st.solid.u.dtype)
         if self.reuse_response:  # G and C computed once (prepare): a linear solid
-            free, G, C = micro_steps(model, st.solid, zero, self.dt_s, self.m_ratio), aux.G, aux.C
+            free, G, C = micro_steps(model, st.solid, zero, self.dt_s, self.m), aux.G, aux.C
         else:
             free, G = self._response(model, st.solid)
             C = self._condensed(model, G)

@@ -37,7 +37,7 @@ from ..system import (
     newmark_operator,
     stage_cache,
 )
-from .base import FluidFinerScheme, fluid_side, summed
+from .base import FluidFinerScheme, fluid_side, no_fluid_side, summed
 
 
 class AbstractWallPrediction(eqx.Module):
@@ -114,9 +114,9 @@ class FluidSubcycle(FluidFinerScheme):
         def wall(tau):
             return self.wall(s0, s_end, tau, self.dt)
 
-        def micro(carry, j):
-            y, cache = carry
-            tau = j * dt_f
+        def micro(j, carry):
+            y, cache, total = carry
+            tau = j.astype(s0.u.dtype) * dt_f
             _, w0 = wall(tau)
             r0, _, _ = fluid_rates(model, y, cache, itf.B(w0))
             y_half = fr.advance(y, r0, 0.5 * dt_f)
@@ -125,10 +125,13 @@ class FluidSubcycle(FluidFinerScheme):
             r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, itf.B(v_h))
             y1 = fr.advance(y, r1, dt_f)
             u_1, _ = wall(tau + dt_f)
-            return (y1, stage_cache(model, y1, u_1)), fluid_side(model, c_half.facets, p_h, v_fb_h, dt_f)
+            out = fluid_side(model, c_half.facets, p_h, v_fb_h, dt_f)
+            return y1, stage_cache(model, y1, u_1), jax.tree.map(jnp.add, total, out)
 
-        (fluid1, _), out = jax.lax.scan(micro, (st.fluid, st.cache), jnp.arange(self.m_ratio, dtype=s0.u.dtype))
-        out = summed(out)
+        # summed in the carry over the micro-steps (a traced m: no stacked outputs)
+        zero = no_fluid_side(model.n_interface, s0.u.shape[1], s0.u.dtype)
+        fluid1, _, total = jax.lax.fori_loop(0, self.m, micro, (st.fluid, st.cache, zero))
+        out = summed(total, self.m)
         p_bar = out["p"]
         if self.wall.solid_first:
             lam_s, solid1 = lam1, s_end
