@@ -88,12 +88,19 @@ class Truss1D(eqx.Module):
         """``f_int = dPsi/du`` (n_nodes, 1) in closed form: ``k_e (u_b - u_a)`` put on the
         element's nodes with opposite signs (equals ``jax.grad(stored_energy)``, tested;
         about 5x cheaper on CPU than the generic gradient)."""
-        t = self.material.E * self.area / self.lengths * self._extension(u)
+        k = self.material.E * self.area / self.lengths
         if self.chain:
-            # node i gets t_{i-1} - t_i (t = 0 beyond the ends): one padded difference, the
-            # same numbers as the two shifted adds, one kernel fewer per micro-step
-            tp = jnp.pad(t, (1, 1))
-            return (tp[:-1] - tp[1:])[:, None]
+            # node i gets t_{i-1} - t_i = k_{i-1} (u_i - u_{i-1}) - k_i (u_{i+1} - u_i), with
+            # k = 0 beyond the ends: the same numbers as padding t, but every term is then an
+            # elementwise expression of shifted slices of u, which XLA fuses with the
+            # micro-step's update (a leapfrog micro-step of a 1000-element bar: 3 kernels
+            # instead of 4, 1.5-1.7 -> 1.0-1.1 us on 2 CPU cores; docs/performance.md §4).
+            # Edge padding: the padded values meet k = 0; zero padding is a kernel of its own
+            kp = jnp.pad(k, (1, 1))
+            up = jnp.pad(u[:, 0], (1, 1), mode="edge")
+            x = up[1:-1]
+            return (kp[:-1] * (x - up[:-2]) - kp[1:] * (up[2:] - x))[:, None]
+        t = k * self._extension(u)
         return self._to_nodes(-t, t)[:, None]
 
     def element_stress(self, u: Array) -> Array:
