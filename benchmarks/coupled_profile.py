@@ -269,6 +269,9 @@ CASES = {
     "dam-break-elastic-wall same-step": ("dam-break-elastic-wall", {"precision": "float32", "scheme": "same-step"}),
     "hydrostatic-plate MGC m = 20 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 20}),
     "hydrostatic-plate MGC m = 50 (dx = 0.1)": ("hydrostatic-plate", {"fluid.dx": 0.1, "m": 50}),
+    # the scene's default spacing, at the seed's ratio and at m from both limits
+    "hydrostatic-plate MGC m = 20 (dx = 0.05, the default)": ("hydrostatic-plate", {"m": 20}),
+    "hydrostatic-plate MGC m from the limits (defaults)": ("hydrostatic-plate", {}),
     # a size where the fluid's work, not the step's fixed cost, is most of a step
     "hydrostatic-plate MGC m = 20 (dx = 0.025)": ("hydrostatic-plate", {"fluid.dx": 0.025, "m": 20}),
     "hydrostatic-plate MGC m = 50 (dx = 0.025)": ("hydrostatic-plate", {"fluid.dx": 0.025, "m": 50}),
@@ -289,12 +292,23 @@ def main(argv=None) -> int:
     ap.add_argument("--smoke", action="store_true", help="one tiny case; JSON to a temporary directory")
     ap.add_argument("--repeat", type=int, default=30)
     ap.add_argument("--out", default=None)
+    ap.add_argument(
+        "--only",
+        default=None,
+        help="run the cases whose label contains this text and merge them into the existing JSON "
+        "(each case dated; its ratios are within the case, so they compare across runs)",
+    )
     args = ap.parse_args(argv)
     cases = SMOKE if args.smoke else CASES
+    if args.only is not None:
+        cases = {k: v for k, v in cases.items() if args.only in k}
+        if not cases:
+            ap.error(f"--only {args.only!r}: no case label contains it")
     repeat = 5 if args.smoke else args.repeat
     rows = {}
     for label, (name, sets) in cases.items():
         r = profile_coupled(name, sets, repeat)
+        r["date"] = time.strftime("%Y-%m-%d")
         rows[label] = r
         shares = ", ".join(f"{k} {100 * v:.0f}%" for k, v in r["share_of_step"].items())
         print(f"{label}: {1e3 * r['macro_step_s']:.3f} ms per macro step; {shares}", flush=True)
@@ -304,7 +318,18 @@ def main(argv=None) -> int:
         "what": "parts of a coupled macro step, each compiled and timed alone, and inside the chunk (traced)",
         "cases": rows,
     }
-    if not args.smoke:
+    out = Path(args.out) if args.out else None
+    if out is None:
+        out = (
+            Path(tempfile.mkdtemp()) / "coupled_profile.json"
+            if args.smoke
+            else HERE / "results" / "coupled_profile.json"
+        )
+    walls = any(r["scene"] == "dam-break-elastic-wall" for r in rows.values())
+    if args.only is not None and out.exists():  # merged: the other cases as they were
+        old = json.loads(out.read_text())
+        doc = {**old, "cases": {**old["cases"], **rows}}
+    if not args.smoke and (args.only is None or walls):  # the yardstick in the same run as its cases
         doc["fluid_alone"] = profile_fluid(FLUID, repeat)
         fa = doc["fluid_alone"]
         print(f"dam-break alone at dx = 4 mm: {1e3 * fa['step_s']:.3f} ms per step ({1e3 * fa['step_cpu_s']:.3f} CPU)")
@@ -319,13 +344,6 @@ def main(argv=None) -> int:
             r["over_fluid_and_solid_parts"] = r["macro_step_s"] / own
             print(f"  {label}: {r['over_fluid_and_solid_parts']:.2f}x its fluid parts plus its micro-steps")
     doc.update(machine=f"{os.cpu_count()} CPUs", jax_version=jax.__version__, date=time.strftime("%Y-%m-%d"))
-    out = Path(args.out) if args.out else None
-    if out is None:
-        out = (
-            Path(tempfile.mkdtemp()) / "coupled_profile.json"
-            if args.smoke
-            else HERE / "results" / "coupled_profile.json"
-        )
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=2))
     print(f"wrote {out}")
