@@ -26,44 +26,42 @@ jax.config.update("jax_enable_x64", True)
 #: groups :data:`JOINED` puts together. Their measured seconds on 2 cores
 #: (``JAXFSI_TEST_PROFILE``, summed per group) order the groups longest first, so that neither
 #: worker is left with a long group at the end (longest-processing-time scheduling). Measured
-#: in one run of the whole suite on a quiet machine (2026-12-23: 373 tests, 1,462 s of tests,
-#: 12 min 22 s; the joined smoke runs measured after joining); the groups under 8 s are not
-#: listed and count :data:`UNLISTED_S` (a new one: measure it).
+#: in one run of the whole suite (2026-12-24, a noisy afternoon: 375 tests, 1,499 s of tests,
+#: 12 min 41 s); the groups under 8 s are not listed and count :data:`UNLISTED_S` (a new
+#: one: measure it).
 GROUP_SECONDS = {
-    "test_multistep.py": 156,
-    "test_compile_once.py": 144,  # with the dam-break resolution smoke run (JOINED)
-    "test_gradients_2d.py": 127,
-    "test_gradients_1d.py": 116,
-    "test_fluid_2d_runs.py": 108,
-    "test_padding.py": 68,
-    "test_dam_break_elastic_wall.py": 67,
-    "test_hydrostatic_plate.py": 53,  # with the speed_vs_error_2d smoke run (JOINED)
-    "test_solid_2d.py": 41,
+    "test_compile_once.py": 176,  # with the dam-break resolution smoke run (JOINED)
+    "test_gradients_1d.py": 130,
+    "test_fluid_2d_runs.py": 116,
+    "test_gradients_2d.py": 112,
+    "test_multistep.py": 109,
+    "test_padding.py": 76,
+    "test_hydrostatic_plate.py": 70,  # with the speed_vs_error_2d smoke run (JOINED)
+    "test_dam_break_elastic_wall.py": 68,
+    "test_notebooks.py[04_identify_plate.ipynb]": 55,
+    "test_solid_2d.py": 51,
     "test_benchmarks_smoke.py[fluid_2d.py]": 38,
-    "test_notebooks.py[04_identify_plate.ipynb]": 38,
-    "test_partition.py": 33,  # with the partition benchmark's smoke run (JOINED)
-    "test_still_water.py": 31,
-    "test_identify_starts.py": 28,
-    "test_wall_cavity.py": 27,
-    "test_shock_1d.py": 26,
-    "test_benchmarks_smoke.py[gradients.py]": 26,
-    "test_io_run.py": 23,
-    "test_cells.py": 22,
-    "test_sweep.py": 18,
-    "test_notebooks.py[03_identify_1d.ipynb]": 15,
-    "test_notebooks.py[02_multistep.ipynb]": 15,
-    "test_notebooks.py[06_sweep.ipynb]": 14,
-    "test_benchmarks_smoke.py[compile_times.py]": 14,
+    "test_partition.py": 38,  # with the partition benchmark's smoke run (JOINED)
+    "test_cells.py": 32,
+    "test_shock_1d.py": 32,
+    "test_io_run.py": 31,
+    "test_identify_starts.py": 30,
+    "test_wall_cavity.py": 28,
+    "test_benchmarks_smoke.py[gradients.py]": 27,
+    "test_still_water.py": 27,
+    "test_sweep.py": 24,
+    "test_notebooks.py[02_multistep.ipynb]": 21,
+    "test_notebooks.py[03_identify_1d.ipynb]": 19,
+    "test_benchmarks_smoke.py[coupled_profile.py]": 18,
+    "test_notebooks.py[06_sweep.ipynb]": 17,
+    "test_scenes_2d_io.py": 14,
     "test_resume.py": 14,
-    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 12,
-    "test_coupled_2d_io.py": 12,
-    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 12,
-    "test_benchmarks_smoke.py[coupled_profile.py]": 11,
-    "test_scenes_2d_io.py": 10,
-    "test_benchmarks_smoke.py[hard_cases_1d.py]": 10,
-    "test_identify.py": 10,
-    "test_fluid_1d.py": 10,
-    "test_benchmarks_smoke.py[sweep_throughput.py]": 8,
+    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 14,
+    "test_benchmarks_smoke.py[compile_times.py]": 13,
+    "test_benchmarks_smoke.py[hard_cases_1d.py]": 11,
+    "test_benchmarks_smoke.py[sweep_throughput.py]": 10,
+    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 10,
+    "test_fluid_1d.py": 8,
 }
 UNLISTED_S = 5
 #: files whose parametrized tests are scheduled one group per parameter set
