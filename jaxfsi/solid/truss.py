@@ -90,16 +90,17 @@ class Truss1D(eqx.Module):
         about 5x cheaper on CPU than the generic gradient)."""
         k = self.material.E * self.area / self.lengths
         if self.chain:
-            # node i gets t_{i-1} - t_i = k_{i-1} (u_i - u_{i-1}) - k_i (u_{i+1} - u_i), with
-            # k = 0 beyond the ends: the same numbers as padding t, but every term is then an
-            # elementwise expression of shifted slices of u, which XLA fuses with the
-            # micro-step's update (a leapfrog micro-step of a 1000-element bar: 3 kernels
-            # instead of 4, 1.5-1.7 -> 1.0-1.1 us on 2 CPU cores; docs/performance.md §4).
-            # Edge padding: the padded values meet k = 0; zero padding is a kernel of its own
-            kp = jnp.pad(k, (1, 1))
-            up = jnp.pad(u[:, 0], (1, 1), mode="edge")
-            x = up[1:-1]
-            return (kp[:-1] * (x - up[:-2]) - kp[1:] * (up[2:] - x))[:, None]
+            # node i gets t_{i-1} - t_i = k_{i-1} (u_i - u_{i-1}) - k_i (u_{i+1} - u_i) (the end
+            # nodes one term each): the same numbers as differencing the padded tensions t,
+            # but every term is an elementwise expression of shifted slices of u, which XLA
+            # fuses with the micro-step's update (a leapfrog micro-step of a 1000-element
+            # bar: 3 kernels instead of 4, about 1.6 -> 0.8 us on 2 CPU cores;
+            # docs/performance.md §4)
+            x = u[:, 0]
+            inner = k[:-1] * (x[1:-1] - x[:-2]) - k[1:] * (x[2:] - x[1:-1])
+            first = -k[:1] * (x[1:2] - x[:1])
+            last = k[-1:] * (x[-1:] - x[-2:-1])
+            return jnp.concatenate([first, inner, last])[:, None]
         t = k * self._extension(u)
         return self._to_nodes(-t, t)[:, None]
 
