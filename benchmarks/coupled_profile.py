@@ -178,11 +178,8 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
         parts["solid_micro"] = _net(jax.jit(stages), (now, st.solid), repeat)
     counts["solid_micro"] = 1
 
-    def records(sch, m, s):
-        zero = jnp.zeros((), s.solid.u.dtype)
-        zd = jnp.zeros(s.fluid.x.shape[1], s.solid.u.dtype)
-        side = {"work_fluid": zero, "work_walls": zero, "wall_impulse": zd, "interface_impulse_fluid": zd}
-        return sch.record_from(m, s, side, lam=s.lam, p_end=s.lam, work_solid=zero, impulse_solid=zd).fluid_kinetic
+    def records(sch, m, s):  # the record's audit with zero works: what a step adds to it
+        return sch.initial_record(m, s).fluid_kinetic
 
     parts["records"] = _net(jax.jit(records), (inner, now, st), repeat)
     counts["records"] = 1
@@ -304,6 +301,9 @@ def main(argv=None) -> int:
         cases = {k: v for k, v in cases.items() if args.only in k}
         if not cases:
             ap.error(f"--only {args.only!r}: no case label contains it")
+        if any(name == "dam-break-elastic-wall" for name, _ in cases.values()):
+            # their ratio is to the fluid-alone yardstick, re-measured here: all of them with it
+            cases |= {k: v for k, v in CASES.items() if v[0] == "dam-break-elastic-wall"}
     repeat = 5 if args.smoke else args.repeat
     rows = {}
     for label, (name, sets) in cases.items():

@@ -1,8 +1,8 @@
 """Compiled once per structure: a second run in the same process that changes only physical
 values (moduli, densities, sound speed, end time) or the step ratio ``m`` compiles nothing;
-one that changes the structure (a mesh size) compiles its own chunk and start. Counted with the backend-compile
-events of :mod:`jax.monitoring` (:class:`jaxfsi.compilation.CompileMeter`). And the
-persistent compilation cache: on by default, off on request, never an error."""
+one that changes the structure (a mesh size) compiles its own chunk and start. Counted with
+the backend-compile events of :mod:`jax.monitoring` (:class:`jaxfsi.compilation.CompileMeter`).
+And the persistent compilation cache: on by default, off on request, never an error."""
 
 import json
 import os

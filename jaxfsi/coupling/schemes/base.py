@@ -75,9 +75,8 @@ class AbstractScheme(eqx.Module):
 
     def initial_record(self, model: CoupledModel, st: CoupledState) -> StepRecord:
         """The record of the state itself (no step taken): works and impulses zero."""
-        zero = jnp.zeros((), dtype=st.solid.u.dtype)
-        zd = jnp.zeros(st.fluid.x.shape[1], dtype=st.solid.u.dtype)
-        nothing = {"work_fluid": zero, "work_walls": zero, "wall_impulse": zd, "interface_impulse_fluid": zd}
+        nothing = no_fluid_side(model.n_interface, st.fluid.x.shape[1], st.solid.u.dtype)
+        zero, zd = nothing["work_fluid"], nothing["wall_impulse"]
         return self.record_from(
             model, st, nothing, lam=st.lam, p_end=st.lam, work_solid=zero, impulse_solid=zd, rebase=zero
         )

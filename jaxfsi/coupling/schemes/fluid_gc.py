@@ -72,7 +72,7 @@ class FluidGC(FluidFinerScheme):
             return y1, cache1, V_j, jax.tree.map(jnp.add, total, out)
 
         # summed in the carry over the micro-steps (a traced m: no stacked outputs)
-        zero = no_fluid_side(model.n_interface, s0.u.shape[1], s0.u.dtype)
+        zero = no_fluid_side(model.n_interface, st.fluid.x.shape[1], s0.u.dtype)
         fluid1, _, _, total = jax.lax.fori_loop(0, self.m, micro, (st.fluid, st.cache, itf.B(s0.v), zero))
         out = summed(total, self.m)
         p_bar = out["p"]
