@@ -26,42 +26,40 @@ jax.config.update("jax_enable_x64", True)
 #: groups :data:`JOINED` puts together. Their measured seconds on 2 cores
 #: (``JAXFSI_TEST_PROFILE``, summed per group) order the groups longest first, so that neither
 #: worker is left with a long group at the end (longest-processing-time scheduling). Measured
-#: in one run of the whole suite (2026-12-24, a noisy afternoon: 375 tests, 1,499 s of tests,
-#: 12 min 41 s); the groups under 8 s are not listed and count :data:`UNLISTED_S` (a new
+#: in one run of the whole suite (2026-12-25, a quiet night: 376 tests, 1,224 s of tests,
+#: 10 min 24 s); the groups under 8 s are not listed and count :data:`UNLISTED_S` (a new
 #: one: measure it).
 GROUP_SECONDS = {
-    "test_compile_once.py": 176,  # with the dam-break resolution smoke run (JOINED)
-    "test_gradients_1d.py": 130,
-    "test_fluid_2d_runs.py": 116,
-    "test_gradients_2d.py": 112,
-    "test_multistep.py": 109,
-    "test_padding.py": 76,
-    "test_hydrostatic_plate.py": 70,  # with the speed_vs_error_2d smoke run (JOINED)
-    "test_dam_break_elastic_wall.py": 68,
-    "test_notebooks.py[04_identify_plate.ipynb]": 55,
-    "test_solid_2d.py": 51,
-    "test_benchmarks_smoke.py[fluid_2d.py]": 38,
-    "test_partition.py": 38,  # with the partition benchmark's smoke run (JOINED)
-    "test_cells.py": 32,
-    "test_shock_1d.py": 32,
-    "test_io_run.py": 31,
-    "test_identify_starts.py": 30,
-    "test_wall_cavity.py": 28,
-    "test_benchmarks_smoke.py[gradients.py]": 27,
-    "test_still_water.py": 27,
-    "test_sweep.py": 24,
-    "test_notebooks.py[02_multistep.ipynb]": 21,
-    "test_notebooks.py[03_identify_1d.ipynb]": 19,
-    "test_benchmarks_smoke.py[coupled_profile.py]": 18,
-    "test_notebooks.py[06_sweep.ipynb]": 17,
-    "test_scenes_2d_io.py": 14,
-    "test_resume.py": 14,
-    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 14,
-    "test_benchmarks_smoke.py[compile_times.py]": 13,
-    "test_benchmarks_smoke.py[hard_cases_1d.py]": 11,
-    "test_benchmarks_smoke.py[sweep_throughput.py]": 10,
-    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 10,
-    "test_fluid_1d.py": 8,
+    "test_gradients_2d.py": 143,  # with notebook 04 (JOINED)
+    "test_compile_once.py": 138,  # with the dam-break resolution smoke run (JOINED)
+    "test_multistep.py": 101,
+    "test_gradients_1d.py": 98,
+    "test_fluid_2d_runs.py": 86,
+    "test_hydrostatic_plate.py": 66,  # with the speed_vs_error_2d smoke run (JOINED)
+    "test_padding.py": 57,
+    "test_dam_break_elastic_wall.py": 53,
+    "test_solid_2d.py": 41,
+    "test_benchmarks_smoke.py[fluid_2d.py]": 31,
+    "test_partition.py": 29,  # with the partition benchmark's smoke run (JOINED)
+    "test_wall_cavity.py": 27,
+    "test_still_water.py": 25,
+    "test_benchmarks_smoke.py[gradients.py]": 24,
+    "test_identify_starts.py": 23,
+    "test_cells.py": 21,
+    "test_shock_1d.py": 21,
+    "test_io_run.py": 20,
+    "test_sweep.py": 19,
+    "test_notebooks.py[02_multistep.ipynb]": 17,
+    "test_resume.py": 16,
+    "test_notebooks.py[03_identify_1d.ipynb]": 13,
+    "test_benchmarks_smoke.py[compile_times.py]": 12,
+    "test_benchmarks_smoke.py[coupled_profile.py]": 12,
+    "test_identify.py": 12,
+    "test_notebooks.py[06_sweep.ipynb]": 12,
+    "test_benchmarks_smoke.py[speed_vs_error_1d.py]": 11,  # with the micro_steps smoke run (JOINED)
+    "test_benchmarks_smoke.py[dam_break_elastic_wall.py]": 10,
+    "test_scenes_2d_io.py": 8,
+    "test_benchmarks_smoke.py[sweep_throughput.py]": 8,
 }
 UNLISTED_S = 5
 #: files whose parametrized tests are scheduled one group per parameter set
@@ -73,6 +71,8 @@ JOINED = {
     "test_benchmarks_smoke.py[partition_2d.py]": "test_partition.py",
     "test_benchmarks_smoke.py[speed_vs_error_2d.py]": "test_hydrostatic_plate.py",
     "test_benchmarks_smoke.py[dam_break_resolution.py]": "test_compile_once.py",
+    "test_notebooks.py[04_identify_plate.ipynb]": "test_gradients_2d.py",
+    "test_benchmarks_smoke.py[micro_steps.py]": "test_benchmarks_smoke.py[speed_vs_error_1d.py]",
 }
 
 

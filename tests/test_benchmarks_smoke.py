@@ -91,6 +91,15 @@ EXPECTED = {
         "coupled_profile.json",
         ["cases/*/macro_step_s", "cases/*/in_chunk/step_s", "cases/*/in_chunk/parts/*/kernel_s"],
     ),
+    "micro_steps.py": (
+        "micro_steps.json",
+        [
+            "cases/*/same_step/time_per_step_us",
+            "cases/*/schemes/*/time_per_macro_step_us/*",
+            "cases/*/schemes/*/fit_a_us",
+            "cases/*/schemes/*/fit_b_us_per_micro_step",
+        ],
+    ),
     "sweep_throughput.py": (
         "sweep_throughput.json",
         ["sizes/*/compile_s", "sizes/*/median_s", "sizes/*/runs_per_s", "serial/runs_per_s", "serial/compile_s"],

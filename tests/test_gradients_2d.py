@@ -4,7 +4,6 @@ Small runs (compile-bound on CPU): dx = 0.1 m (200 particles), a Q9 10 x 1 plate
 """
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
@@ -21,7 +20,6 @@ from jaxfsi.diff import (
     identify,
 )
 from jaxfsi.scenes import hydrostatic_plate as hp
-from jaxfsi.simulate import simulate
 
 E_TRUE = 67.5e9
 #: the plate mesh of these tests (elements along the span, through the thickness)
@@ -127,19 +125,21 @@ def fitted_finer():
     """Data the fitted model did not make: the scene on a Q9 20 x 2 plate (4x the elements,
     so a smaller solid step and, at m = 50, a smaller fluid step) run forward to T_FIT and
     sampled at the fit's times, plus 1 % Gaussian noise; Gauss-Newton from E/2 with the
-    10 x 1 model of :func:`fitted`."""
+    10 x 1 model of :func:`fitted`.
+
+    The forward run is the compiled series of a :class:`ParametricRun`, as notebook 04 makes
+    its finer data (the same scene and mesh: the session's compilation cache serves both,
+    ``tests/conftest.py`` schedules them in one worker; change them together)."""
     fine = dataclasses.replace(plate(m=M_FIT, t_end=T_FIT), plate=dataclasses.replace(PLATE, nx=20, ny=2))
-    model, scheme, f0, s0 = hp.build(fine)
-    steps = math.ceil(T_FIT / float(scheme.dt_macro) - 1e-9)
-    out = simulate(model, scheme, f0, s0, steps, progress=False)
+    truth = ParametricRun(hp.NAME, fine, ["plate.E"])
+    s = jax.jit(truth.series)(truth.initial_values())
     t = np.linspace(0.0, T_FIT, N_SAMPLES)
-    clean = np.interp(t, out.records["t"], hp.monitors(out.records)["midspan_deflection"])
+    clean = np.interp(t, np.asarray(s["t"]), np.asarray(s["midspan_deflection"]))
     sigma = 0.01 * float(np.max(np.abs(clean)))
     y = clean + sigma * np.random.default_rng(0).standard_normal(clean.shape)
     guess = FitParameter("plate.E", initial=0.5 * E_TRUE, lower=E_BOUNDS[0], upper=E_BOUNDS[1])
     obs = Observation(t=t, y=y, series="midspan_deflection")
-    result = identify(hp.NAME, plate(m=M_FIT), [guess], obs, method=GaussNewton(max_iterations=30))
-    return result, float(scheme.dt_s)
+    return identify(hp.NAME, plate(m=M_FIT), [guess], obs, method=GaussNewton(max_iterations=30))
 
 
 def test_identifies_plate_E_from_a_finer_run(fitted_finer):
@@ -148,7 +148,7 @@ def test_identifies_plate_E_from_a_finer_run(fitted_finer):
     (0.125 %, the noise's only), in 6 iterations. The bias is the coarse mesh's stiffness:
     its static deflection is 2.31 % smaller than the fine mesh's (static FE, the deflection
     goes as 1/E), so the fit lowers E by as much (measured: 0.07 % apart; tolerance 0.2 %)."""
-    result, _ = fitted_finer
+    result = fitted_finer
     err = result.values["plate.E"] / E_TRUE - 1.0
     assert abs(err) < 0.07, err  # measured -2.38e-2
     assert abs(err) > 3.0 * result.relative_std["plate.E"]  # measured 19 sigma
