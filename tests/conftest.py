@@ -72,6 +72,7 @@ JOINED = {
     "test_benchmarks_smoke.py[speed_vs_error_2d.py]": "test_hydrostatic_plate.py",
     "test_benchmarks_smoke.py[dam_break_resolution.py]": "test_compile_once.py",
     "test_notebooks.py[04_identify_plate.ipynb]": "test_gradients_2d.py",
+    "test_notebooks.py[02_multistep.ipynb]": "test_multistep.py",
     "test_benchmarks_smoke.py[micro_steps.py]": "test_benchmarks_smoke.py[speed_vs_error_1d.py]",
 }
 
