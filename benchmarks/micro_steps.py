@@ -70,7 +70,9 @@ def _shock(particles: int, elements: int, **kw):
 
 
 def case_builds(name: str, smoke: bool):
-    """``(same_step, {scheme name: build(m)})``: functions returning ``(model, scheme, f0, s0)``."""
+    """``(same_step, {scheme name: build(m)})``: functions returning ``(model, scheme, f0, s0)``
+    (``smoke``: the solid-finer case at 20 elements, same-step and MGC only; the smoke run
+    measures that case alone)."""
     from jaxfsi.scenes import hydrostatic_plate as hp
     from jaxfsi.scenes import shock_1d as sc
 
@@ -82,7 +84,7 @@ def case_builds(name: str, smoke: bool):
         kinds = (sc.SchemeKind.MGC,) if smoke else (sc.SchemeKind.MGC, sc.SchemeKind.GC)
         return same, {k.value: (lambda m, k=k: _shock(*size, scheme=k, dt_s=dt_s, m=m)) for k in kinds}
     if name == "fluid-finer":
-        size, dt_f = ((100, 10), 5e-6) if smoke else ((1000, 10), 5e-7)
+        size, dt_f = (1000, 10), 5e-7
         same = lambda: _shock(*size, dt_f=dt_f, dt_s=dt_f)  # noqa: E731
         held = sc.WallPredictionKind.HELD
         return same, {
@@ -95,7 +97,7 @@ def case_builds(name: str, smoke: bool):
         base = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=0.1), snapshots=0)  # the default Q9 40 x 2 plate
         dt_s = base.plate.cfl * hp.solid_limit(base)
         same = lambda: hp.build(dataclasses.replace(base, scheme=hp.SchemeKind.SAME_STEP, dt_s=dt_s))  # noqa: E731
-        kinds = (hp.SchemeKind.MGC,) if smoke else (hp.SchemeKind.MGC, hp.SchemeKind.GC)
+        kinds = (hp.SchemeKind.MGC, hp.SchemeKind.GC)
         return same, {
             k.value: (lambda m, k=k: hp.build(dataclasses.replace(base, scheme=k, dt_s=dt_s, m=m))) for k in kinds
         }
