@@ -150,20 +150,9 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
     counts["relation"] = 3 if moving and isinstance(inner, SameStep) else 2
     iface, _, _ = now.slices()
     K, g = st.cache.relation.K[iface], st.cache.relation.g[iface]
-    if isinstance(inner, GC):
-        a = inner.prepare(now)
-
-        def micro(m, s, K, g):
-            from jaxfsi.coupling.interface import solve_multiplier
-
-            def body(c, _):
-                pre = newmark.predict(m.solid, c, inner.dt_s)
-                lam = solve_multiplier(K, g, m.interface.B(pre.v_free), a.C)
-                return newmark.correct(m.solid, c, pre, inner.dt_s, m.interface.Lp(lam, c.u.shape[0])), lam
-
-            return jax.lax.scan(body, s, None, length=inner.m_ratio)[0].u
-
-        parts["solid_micro"] = _net(jax.jit(micro), (now, st.solid, K, g), repeat)
+    if isinstance(inner, GC):  # the scheme's own micro-steps (leapfrog, summed records)
+        fn = jax.jit(lambda m, a, s, lam, K, g: inner.micro_steps(m, a, s, lam, K, g))
+        parts["solid_micro"] = _net(fn, (now, inner.prepare(now), st.solid, st.lam, K, g), repeat)
     elif isinstance(inner, MGC):
         zero = jnp.zeros(now.n_interface, st.solid.u.dtype)
         fn = jax.jit(lambda m, s, z: micro_steps(m, s, z, inner.dt_s, inner.m_ratio).u)

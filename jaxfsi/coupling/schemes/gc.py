@@ -70,22 +70,21 @@ class GC(_SolidFinerBase):
         f = sm.free * (sm.mass() * solid.a + sm.internal_force(solid.u) - sm.f_body)
         return sk, ss, sa + 0.5 * jnp.sum(f * (dt * solid.v + 0.5 * dt**2 * solid.a))
 
-    def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
-        itf, solid, dt_s = model.interface, model.solid, self.dt_s
-        iface, _, _ = model.slices()
-        y_half, c_half = self._predictor(model, st)
-        K, g = c_half.relation.K[iface], c_half.relation.g[iface]
+    def micro_steps(self, model: CoupledModel, aux: GCAux, solid0: SolidState, lam0: Array, K: Array, g: Array):
+        """The macro step's ``m`` solid micro-steps from ``solid0`` (``lam0`` (k,): the carry's
+        first multiplier) with the fluid's impedance ``p = g - K V`` (``K, g`` (k,)) held:
+        ``(u_m, w_m, Lambda_m, (V_sum, Lambda_sum, work, impulse))``, ``w = v + dt_s/2 a`` the
+        leapfrog velocity and the sums those the macro step records.
 
+        Newmark in leapfrog form (newmark.leapfrog): a micro-step is ``u' = u + dt_s w``;
+        ``a' = a_free(u') + M^-1 L_p Lambda`` with ``Lambda`` from the solve on ``v_free = w +
+        dt_s/2 a_free``; ``w' = w + dt_s a'``. The records the macro step needs (the mean wall
+        velocity and pressure, the interface work and impulse) are summed in the carry instead
+        of stacked per micro-step."""
+        itf, solid, dt_s = model.interface, model.solid, self.dt_s
         # fixed over the micro-steps: the factorised solve and the load's action on a
         solve, load = multiplier_solve(K, aux.C), itf.load(solid.free, solid.mass())
-
-        # Newmark in leapfrog form, w = v + dt_s/2 a (newmark.leapfrog): a micro-step is
-        # u' = u + dt_s w; a' = a_free(u') + M^-1 L_p Lambda with Lambda from the solve on
-        # v_free = w + dt_s/2 a_free; w' = w + dt_s a'. The records the macro step needs (the
-        # mean wall velocity and pressure, the interface work and impulse) are summed in the
-        # carry instead of stacked per micro-step.
-        m = self.m
-        zero = jnp.zeros_like(st.solid.u)
+        zero = jnp.zeros_like(solid0.u)
 
         def micro(_, c):
             u, w, _, sums = c
@@ -98,9 +97,16 @@ class GC(_SolidFinerBase):
             return u1, w + dt_s * a1, lam, jax.tree.map(jnp.add, sums, step)
 
         sums = (jnp.zeros_like(g), jnp.zeros_like(g), jnp.zeros((), g.dtype), jnp.zeros(zero.shape[1], g.dtype))
-        w0 = st.solid.v + 0.5 * dt_s * st.solid.a
-        carry = part("solid_micro")(jax.lax.fori_loop)(0, m, micro, (st.solid.u, w0, st.lam, sums))
-        u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = carry
+        w0 = solid0.v + 0.5 * dt_s * solid0.a
+        return part("solid_micro")(jax.lax.fori_loop)(0, self.m, micro, (solid0.u, w0, lam0, sums))
+
+    def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
+        itf, solid, dt_s = model.interface, model.solid, self.dt_s
+        iface, _, _ = model.slices()
+        y_half, c_half = self._predictor(model, st)
+        K, g = c_half.relation.K[iface], c_half.relation.g[iface]
+        u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = self.micro_steps(model, aux, st.solid, st.lam, K, g)
+        m, zero, load = self.m, jnp.zeros_like(st.solid.u), itf.load(solid.free, solid.mass())
         a_m = load.accel(solid.accel(u_m, zero), lam_last)
         solid1 = SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m)
         V_bar = V_sum / m
