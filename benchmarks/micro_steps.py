@@ -8,8 +8,8 @@ speed-up over same-step at equal physical time is ``m T_1 / T(m)``, so it stays 
 ``0.8 m`` (the goal of the multi-stepping issue) up to ``m* = (1.25 T_1 - a) / b``, and tends
 to ``T_1 / b`` as m grows: a scheme whose micro-step is cheap has a large ``m*``. With the
 fluid finer, ``b`` is a fluid step, so sub-cycling saves at most the solid's share of a
-same-step step (``T_1 / b`` close to 1). Where ``b`` is within the noise of ``a`` (the plate:
-micro-steps of a few us against a 1-2 ms fluid step), the fit says only that.
+same-step step (``T_1 / b`` close to 1). Where ``b`` is small against the noise of ``a`` (a
+micro-step of a few us against a fluid step of milliseconds), r² says so.
 
 Each scheme's chunk is compiled once: the step ratio is a traced value of the host loop's
 programs (docs/compilation.md), so every m runs the same program and the line compares like
