@@ -151,8 +151,8 @@ def profile_coupled(name: str, sets: dict, repeat: int, warm_steps: int = 4) -> 
     iface, _, _ = now.slices()
     K, g = st.cache.relation.K[iface], st.cache.relation.g[iface]
     if isinstance(inner, GC):  # the scheme's own micro-steps (leapfrog, summed records)
-        fn = jax.jit(lambda m, a, s, lam, K, g: inner.micro_steps(m, a, s, lam, K, g))
-        parts["solid_micro"] = _net(fn, (now, inner.prepare(now), st.solid, st.lam, K, g), repeat)
+        args = (now, inner.prepare(now), st.solid, st.lam, K, g)
+        parts["solid_micro"] = _net(jax.jit(inner.micro_steps), args, repeat)
     elif isinstance(inner, MGC):
         zero = jnp.zeros(now.n_interface, st.solid.u.dtype)
         fn = jax.jit(lambda m, s, z: micro_steps(m, s, z, inner.dt_s, inner.m_ratio).u)

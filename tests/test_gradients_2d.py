@@ -144,14 +144,14 @@ def fitted_finer():
 
 def test_identifies_plate_E_from_a_finer_run(fitted_finer):
     """Identification without the inverse crime: from the 20 x 2 plate's data the 10 x 1 model
-    finds E 2.38 % low (measured; tolerance 7 %), 19 times the reported standard deviation
-    (0.125 %, the noise's only), in 6 iterations. The bias is the coarse mesh's stiffness:
+    finds E 2.38 % low (measured; tolerance 7 %), 18.5 times the reported standard deviation
+    (0.129 %, the noise's only), in 6 iterations. The bias is the coarse mesh's stiffness:
     its static deflection is 2.31 % smaller than the fine mesh's (static FE, the deflection
     goes as 1/E), so the fit lowers E by as much (measured: 0.07 % apart; tolerance 0.2 %)."""
     result = fitted_finer
     err = result.values["plate.E"] / E_TRUE - 1.0
     assert abs(err) < 0.07, err  # measured -2.38e-2
-    assert abs(err) > 3.0 * result.relative_std["plate.E"]  # measured 19 sigma
+    assert abs(err) > 3.0 * result.relative_std["plate.E"]  # measured 18.5 sigma
     assert result.converged and result.iterations <= 12  # measured 6
     coarse = plate()
     fine = dataclasses.replace(coarse, plate=dataclasses.replace(PLATE, nx=20, ny=2))

@@ -73,8 +73,8 @@ class GC(_SolidFinerBase):
     def micro_steps(self, model: CoupledModel, aux: GCAux, solid0: SolidState, lam0: Array, K: Array, g: Array):
         """The macro step's ``m`` solid micro-steps from ``solid0`` (``lam0`` (k,): the carry's
         first multiplier) with the fluid's impedance ``p = g - K V`` (``K, g`` (k,)) held:
-        ``(u_m, w_m, Lambda_m, (V_sum, Lambda_sum, work, impulse))``, ``w = v + dt_s/2 a`` the
-        leapfrog velocity and the sums those the macro step records.
+        ``(solid_m, Lambda_m, (V_sum, Lambda_sum, work, impulse))``, the solid state at the
+        macro step's end and the sums the macro step records.
 
         Newmark in leapfrog form (newmark.leapfrog): a micro-step is ``u' = u + dt_s w``;
         ``a' = a_free(u') + M^-1 L_p Lambda`` with ``Lambda`` from the solve on ``v_free = w +
@@ -98,17 +98,17 @@ class GC(_SolidFinerBase):
 
         sums = (jnp.zeros_like(g), jnp.zeros_like(g), jnp.zeros((), g.dtype), jnp.zeros(zero.shape[1], g.dtype))
         w0 = solid0.v + 0.5 * dt_s * solid0.a
-        return part("solid_micro")(jax.lax.fori_loop)(0, self.m, micro, (solid0.u, w0, lam0, sums))
+        carry = part("solid_micro")(jax.lax.fori_loop)(0, self.m, micro, (solid0.u, w0, lam0, sums))
+        u_m, w_m, lam_m, sums = carry
+        a_m = load.accel(solid.accel(u_m, zero), lam_m)
+        return SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m), lam_m, sums
 
     def step(self, model: CoupledModel, aux: GCAux, st: CoupledState):
-        itf, solid, dt_s = model.interface, model.solid, self.dt_s
+        itf, m = model.interface, self.m
         iface, _, _ = model.slices()
         y_half, c_half = self._predictor(model, st)
         K, g = c_half.relation.K[iface], c_half.relation.g[iface]
-        u_m, w_m, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = self.micro_steps(model, aux, st.solid, st.lam, K, g)
-        m, zero, load = self.m, jnp.zeros_like(st.solid.u), itf.load(solid.free, solid.mass())
-        a_m = load.accel(solid.accel(u_m, zero), lam_last)
-        solid1 = SolidState(u=u_m, v=w_m - 0.5 * dt_s * a_m, a=a_m)
+        solid1, lam_last, (V_sum, lam_sum, w_sum, imp_sum) = self.micro_steps(model, aux, st.solid, st.lam, K, g)
         V_bar = V_sum / m
         r1, p_h, v_fb_h = fluid_rates(model, y_half, c_half, V_bar)
         fluid1 = fr.advance(st.fluid, r1, self.dt)
