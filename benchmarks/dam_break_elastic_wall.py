@@ -13,7 +13,8 @@ same-step at the peak is the issue's 5 % check.
 
 Writes benchmarks/results/dam_break_elastic_wall.json and dam_break_elastic_wall.png
 (``--smoke``: to a temporary folder). ``--resolutions``: the default scheme at each spacing
-(to the published curves' end, 0.6 s, unless ``--t-end`` says otherwise), with the leak check
+(to the published curves' end, 0.6 s, unless ``--t-end`` says otherwise; ``h / dx`` lowered
+where the obstacle is not thicker than the support, :func:`h_factor_at`), with the leak check
 (particles inside the deformed obstacle) at every chunk end; a run that stops is kept with
 its error and its last good time. Writes dam_break_elastic_wall_resolutions.json and .png
 (the smoke run does this too, for one 10 ms run at 5 mm).
@@ -84,11 +85,20 @@ def one(base: dbw.DamBreakElasticWallParams, kind, m, progress: bool = True) -> 
     return row, curves
 
 
+def h_factor_at(base: dbw.DamBreakElasticWallParams, dx: float) -> float:
+    """``h / dx`` at spacing ``dx``: the scene's, or where the obstacle is not thicker than
+    the support ``2h - dx`` (6 mm: 12 mm against 12 mm), the largest tenth below that bound."""
+    h = base.fluid.h_factor
+    while base.obstacle.width <= 2.0 * h * dx - dx:  # the scene's own test (dam_break_elastic_wall.validate)
+        h = round(h - 0.1, 1)
+    return h
+
+
 def resolution(base: dbw.DamBreakElasticWallParams, dx: float, progress: bool = True) -> tuple[dict, dict]:
     """The default scheme at spacing ``dx`` (m): the peak, its time, the share inside the
     band, the energy audit and the leak check at every chunk end; a run that stops (a
     particle out of the box, a blow-up) gives its error and the last good time."""
-    p = dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=dx))
+    p = dataclasses.replace(base, fluid=dataclasses.replace(base.fluid, dx=dx, h_factor=h_factor_at(base, dx)))
     model, scheme, f0, s0 = dbw.build(p)
     steps = dbw.steps(p, scheme)
     parts: list[dict] = []
@@ -98,7 +108,8 @@ def resolution(base: dbw.DamBreakElasticWallParams, dx: float, progress: bool = 
         parts.append(recs)
         leaks.append((float(state.t), dbw.check(p, model, state)["particles_inside_obstacle"]))
 
-    row = {"dx_m": dx, "particles": int(f0.x.shape[0]), "scheme": scheme.name, "m": scheme.m, "steps": steps}
+    row = {"dx_m": dx, "h_factor": p.fluid.h_factor, "particles": int(f0.x.shape[0])}
+    row.update(scheme=scheme.name, m=scheme.m, steps=steps)
     row.update(dt_f_s=float(scheme.dt_f), dt_s_s=float(scheme.dt_s), completed=True, error=None)
     label = f"dx = {1e3 * dx:g} mm"
     try:

@@ -169,6 +169,8 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
         writer = None
         if out is not None:
             out.mkdir(parents=True, exist_ok=True)
+            # an earlier run's summary describes another run.h5: a run that fails leaves none
+            (out / "summary.json").unlink(missing_ok=True)
             attrs = {
                 **flat,
                 **info,

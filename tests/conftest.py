@@ -41,7 +41,7 @@ GROUP_SECONDS = {
     "test_solid_2d.py": 41,
     "test_benchmarks_smoke.py[fluid_2d.py]": 31,
     "test_partition.py": 29,  # with the partition benchmark's smoke run (JOINED)
-    "test_wall_cavity.py": 27,
+    "test_wall_cavity.py": 32,
     "test_still_water.py": 25,
     "test_benchmarks_smoke.py[gradients.py]": 24,
     "test_identify_starts.py": 23,

@@ -215,7 +215,8 @@ def test_list_and_show(capsys):
 
 def test_simulation_error_keeps_a_readable_file(tmp_path, monkeypatch):
     """The runner closes run.h5 on a SimulationError: what was written stays readable (no
-    compile: the loop is replaced by one that reports an initial record, then fails)."""
+    compile: the loop is replaced by one that reports an initial record, then fails). An
+    earlier run's summary.json in the folder is removed: it would describe another run."""
     from jaxfsi import runner_fluid
 
     def failing(model, cfg, fluid0, steps, *, on_chunk=None, **kw):
@@ -225,6 +226,7 @@ def test_simulation_error_keeps_a_readable_file(tmp_path, monkeypatch):
 
     monkeypatch.setattr(runner_fluid, "simulate_flow", failing)
     p = unflatten(still_tank.StillTankParams, {"fluid.dx": 0.02, "t_end": 0.01, "precision": "float64"})
+    (tmp_path / "summary.json").write_text('{"scene": "still-tank", "steps": 99}')  # an earlier run's
     with pytest.raises(SimulationError, match="step 3"):
         run_scene(still_tank.NAME, p, tmp_path, progress=False)
     with h5py.File(tmp_path / "run.h5", "r") as f:

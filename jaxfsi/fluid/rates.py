@@ -161,13 +161,18 @@ def facet_relation(
     if slots is None:
         slots = dense_slots(state.x.shape[0], facets.count)
     geom = slot_geometry(state.x, facets, slots)
-    w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit))
+    fill = _rows_fill(model, state, nbr, slots) if model.wall_weight.needs_fill else None
+    w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit), fill)
     rel = wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
     if not model.wall_state.needs_tensor:
         return rel
     b = _rows_tensor(model, state, nbr, fields, slots)
     c = _rows_correction(model, b, geom, w)  # kept: the stage rates apply the same C_i
     q = model.wall_state.offset(b, c, slots.take(fields.grad_p), geom, w)
+    if q is not None and fill is not None:
+        # the wall state makes a linear pressure an equilibrium of a lattice's wall rows; a
+        # nearly empty support (phi_i > 0) has no such gradient and takes its own pressure
+        q = q * (1.0 - model.wall_weight.sparse_share(fill))[None, :]
     return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q, b, c)
 
 
@@ -178,6 +183,23 @@ def _rows_tensor(model: SPHALE, state: FluidState, nbr: Neighbours, fields: Part
         return slots.take(fields.tensor)
     rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
     return _tensor(model, state, nbr, rows)
+
+
+def _rows_fill(model: SPHALE, state: FluidState, nbr: Neighbours, slots: FacetSlots) -> Array:
+    """The neighbours' fill ``nu_i = sum_{j != i} omega_j W_ij`` (R,) of the wall rows (the
+    lists hold no particle as its own neighbour)."""
+    rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
+    sub = Neighbours(idx=nbr.idx[:, rows], mask=nbr.mask[:, rows])
+    xc = _columns(state.x)
+    xr = [c[rows] for c in xc]
+
+    def terms(s):
+        j = sub.idx[s]
+        sq = sum((xc[a][j] - xr[a]) ** 2 for a in range(len(xc)))
+        r = jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)) * (sq > 0.0)  # NaN-safe at r = 0
+        return jnp.where(sub.mask[s], model.kernel.w(r, model.h) * state.omega[j], 0.0)
+
+    return _over_slots(sub, terms, jnp.zeros(rows.shape[0], state.x.dtype))
 
 
 def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:

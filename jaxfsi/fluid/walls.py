@@ -30,6 +30,8 @@ get them from the cell-list search (:func:`jaxfsi.fluid.cells.build_cross`). Per
   the deficit is shared between the two walls. ``docs/theory.md`` §1.3 and §1.7 derive it.
   The ratio ``lambda_i . n_k`` is capped at ``max_ratio`` (2): a deficit that no wall at
   that distance could cause is a free surface's (a cavity between the particle and the wall).
+  Where the particle's support is nearly empty (a lone particle, a one-row film: no deficit
+  to speak of), the weight goes over to the kernel weight (``sparse_fill``, §1.12).
 """
 
 from __future__ import annotations
@@ -140,17 +142,24 @@ def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeomet
 
 
 class AbstractWallWeight(eqx.Module):
+    @property
+    def needs_fill(self) -> bool:
+        """Whether the weight reads the wall rows' neighbour fill (then
+        :func:`jaxfsi.fluid.rates.facet_relation` computes it)."""
+        return False
+
     @abc.abstractmethod
-    def __call__(self, kernel: WendlandC2, h, geom: SlotGeometry, deficit: Array) -> Array:
+    def __call__(self, kernel: WendlandC2, h, geom: SlotGeometry, deficit: Array, fill: Array | None = None) -> Array:
         """Wall weights ``w_ik`` (m^-d) per slot, (S_w, R), zero on masked slots.
 
-        ``deficit`` is the kernel deficit ``d_i`` of the wall rows (R, d), 1/m."""
+        ``deficit`` is the kernel deficit ``d_i`` of the wall rows (R, d), 1/m; ``fill`` their
+        neighbours' fill ``nu_i = sum_{j != i} omega_j W_ij`` (R,, -), where :attr:`needs_fill`."""
 
 
 class KernelWallWeight(AbstractWallWeight):
     """The seed's wall weight ``W(|x_i - x_k|, h)``."""
 
-    def __call__(self, kernel, h, geom, deficit):
+    def __call__(self, kernel, h, geom, deficit, fill=None):
         return jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)
 
 
@@ -200,22 +209,52 @@ class LatticeWallWeight(AbstractWallWeight):
             seen in the elastic wall at dx = 5 mm), a wall stiffness beyond the time step's
             stability limit (docs/theory.md §1.12). Above ``max_ratio`` the rest of the deficit
             acts as the free surface it is.
+        sparse_fill: the neighbours' fill ``nu_e`` (-) below which the weight goes over to the
+            kernel weight; 0: never (the lattice weight alone). The deficit of a particle
+            whose support is nearly empty is no measure of the wall: a lone particle has
+            ``d_i = 0``, so ``lambda_i = 0``, and it falls through the wall it slides on; so
+            does a one-row film, whose neighbours all lie in its row (docs/theory.md §1.12).
+            With the neighbours' fill ``nu_i = sum_{j != i} omega_j W_ij`` and
+            ``phi_i = max(0, 1 - nu_i / nu_e)``,
+            ``w_ik = W_ik [(1 - phi_i) clip(lambda_i . n_k, 0, max_ratio) + phi_i]``: the lattice
+            weight wherever ``nu_i >= nu_e``, the kernel weight for a lone particle. The 2-D
+            scenes use 0.28: below ``nu_i`` of every wall row of a lattice (0.31 in a 90°
+            corner, 0.49-0.50 along a flat wall, for h = 1.4-1.5 dx), above that of a one-row
+            film (0.25, so ``phi = 0.11``, which holds it) and of a particle with one
+            neighbour at dx (0.11-0.12, ``phi = 0.6``).
     """
 
     max_ratio: float = eqx.field(static=True, default=2.0)
+    sparse_fill: float = eqx.field(static=True, default=0.0)
 
     def __check_init__(self):
         if not self.max_ratio >= 1.0:
             raise ValueError(f"max_ratio must be >= 1 (the continuum weight's ratio; got {self.max_ratio!r})")
+        if not 0.0 <= self.sparse_fill < 1.0:
+            raise ValueError(f"sparse_fill must be in [0, 1) (0: off; got {self.sparse_fill!r})")
 
-    def __call__(self, kernel, h, geom, deficit):
+    @property
+    def needs_fill(self) -> bool:
+        return self.sparse_fill > 0.0
+
+    def __call__(self, kernel, h, geom, deficit, fill=None):
         d = deficit.shape[1]
         wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
         sw = geom.s * wk
         m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
         lam = filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
-        return wk * jnp.clip(ln, 0.0, self.max_ratio)
+        ratio = jnp.clip(ln, 0.0, self.max_ratio)
+        if not self.needs_fill:
+            return wk * ratio
+        if fill is None:
+            raise ValueError("a LatticeWallWeight with sparse_fill > 0 needs the wall rows' neighbour fill")
+        phi = self.sparse_share(fill)[None, :]
+        return wk * (ratio + phi * (1.0 - ratio))
+
+    def sparse_share(self, fill: Array) -> Array:
+        """``phi_i = max(0, 1 - nu_i / nu_e)`` (R,) for the neighbours' fill ``nu_i`` (R,)."""
+        return jnp.maximum(0.0, 1.0 - fill * (1.0 / self.sparse_fill))
 
 
 class WallRelation(eqx.Module):

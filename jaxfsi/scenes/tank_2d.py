@@ -76,6 +76,12 @@ class Fluid2DParams:
     wall_weight_cap: float = param(
         2.0, "-", "largest w_ik / W_ik of the lattice wall weight (docs/theory.md §1.12; 0: no cap, the seed's)"
     )
+    wall_weight_fill: float = param(
+        0.28,
+        "-",
+        "neighbours' kernel fill below which the wall weight goes over to the kernel's "
+        "(a lone particle or a one-row film still feels the wall; docs/theory.md §1.12; 0: never)",
+    )
     skin: float = param(0.3, "-", "Verlet skin / h (0 rebuilds the neighbour list every step)")
 
 
@@ -102,6 +108,8 @@ def validate_fluid_params(f: Fluid2DParams, skin_may_be_zero: bool = True) -> No
         raise ValueError(f"fluid.gradient_floor must be in (0, 1] (got {f.gradient_floor})")
     if not (f.wall_weight_cap == 0.0 or f.wall_weight_cap >= 1.0):
         raise ValueError(f"fluid.wall_weight_cap must be 0 (no cap) or >= 1 (got {f.wall_weight_cap})")
+    if not 0.0 <= f.wall_weight_fill < 1.0:
+        raise ValueError(f"fluid.wall_weight_fill must be in [0, 1) (0: off; got {f.wall_weight_fill})")
     if f.gamma < 1.0:
         raise ValueError(f"fluid.gamma must be >= 1 (got {f.gamma})")
 
@@ -143,7 +151,12 @@ def near_wall_options(f: Fluid2DParams) -> dict:
     else:
         state = ParticleWallState()
     cap = f.wall_weight_cap if f.wall_weight_cap > 0.0 else math.inf
-    return {"reconstruction": rec, "correction": corr, "wall_state": state, "wall_weight": LatticeWallWeight(cap)}
+    return {
+        "reconstruction": rec,
+        "correction": corr,
+        "wall_state": state,
+        "wall_weight": LatticeWallWeight(cap, f.wall_weight_fill),
+    }
 
 
 def fluid_model(f: Fluid2DParams, dtype) -> SPHALE:
