@@ -161,12 +161,12 @@ def facet_relation(
     if slots is None:
         slots = dense_slots(state.x.shape[0], facets.count)
     geom = slot_geometry(state.x, facets, slots)
-    fill = _rows_fill(model, state, nbr, slots) if model.wall_weight.needs_fill else None
+    # B_i and the neighbours' fill of the wall rows, in one pass over their neighbours; B_i
+    # is kept in the relation for the stage rates' corrections
+    b, fill = _rows_sums(model, state, nbr, fields, slots, _rows_need_tensor(model), model.wall_weight.needs_fill)
     w = model.wall_weight(model.kernel, model.h, geom, slots.take(fields.deficit), fill)
-    rel = wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count)
     if not model.wall_state.needs_tensor:
-        return rel
-    b = _rows_tensor(model, state, nbr, fields, slots)
+        return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, b=b)
     c = _rows_correction(model, b, geom, w)  # kept: the stage rates apply the same C_i
     q = model.wall_state.offset(b, c, slots.take(fields.grad_p), geom, w)
     if q is not None and fill is not None:
@@ -176,30 +176,71 @@ def facet_relation(
     return wall_relation(w, geom, slots, state.omega, fields.p, fields.z, state.v, facets.count, q, b, c)
 
 
+def _rows_need_tensor(model: SPHALE) -> bool:
+    """Whether anything reads ``B_i`` of the wall rows: the wall state, or a near-wall
+    correction or slope renormalisation that acts on the wall rows only."""
+    on_rows = [o for o in (model.correction, model.reconstruction.slope_correction()) if o.needs_tensor]
+    return model.wall_state.needs_tensor or any(not o.everywhere for o in on_rows)
+
+
 def _rows_tensor(model: SPHALE, state: FluidState, nbr: Neighbours, fields: ParticleFields, slots: FacetSlots):
     """``B_i`` (R, d, d) of the wall rows: taken from the particle fields where they hold it
     for every particle, else summed over the rows' neighbours."""
-    if fields.tensor is not None:
-        return slots.take(fields.tensor)
-    rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
-    return _tensor(model, state, nbr, rows)
+    return _rows_sums(model, state, nbr, fields, slots, True, False)[0]
 
 
-def _rows_fill(model: SPHALE, state: FluidState, nbr: Neighbours, slots: FacetSlots) -> Array:
-    """The neighbours' fill ``nu_i = sum_{j != i} omega_j W_ij`` (R,) of the wall rows (the
-    lists hold no particle as its own neighbour)."""
+def _rows_sums(
+    model: SPHALE,
+    state: FluidState,
+    nbr: Neighbours,
+    fields: ParticleFields,
+    slots: FacetSlots,
+    tensor: bool,
+    fill: bool,
+) -> tuple[Array | None, Array | None]:
+    """What the wall rows need from their neighbours, summed in one pass: ``B_i = sum_j
+    omega_j grad_i W_ij (x) (x_j - x_i)`` (R, d, d) if ``tensor`` (taken from the particle
+    fields where they hold it for every particle), and the neighbours' fill ``nu_i = sum_{j
+    != i} omega_j W_ij`` (R,) if ``fill`` (the lists hold no particle as its own
+    neighbour); None for what is not asked."""
+    b = None
+    if tensor and fields.tensor is not None:
+        b, tensor = slots.take(fields.tensor), False
+    if not (tensor or fill):
+        return b, None
     rows = slots.rows if slots.rows is not None else jnp.arange(state.x.shape[0], dtype=jnp.int32)
+    summed, nu = _sums(model, state, nbr, rows, tensor, fill)
+    return (summed if b is None else b), nu
+
+
+def _sums(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array, tensor: bool, fill: bool):
+    """``(B_i or None, nu_i or None)`` of the particles ``rows`` (:func:`_rows_sums`)."""
+    d = state.x.shape[1]
     sub = Neighbours(idx=nbr.idx[:, rows], mask=nbr.mask[:, rows])
     xc = _columns(state.x)
     xr = [c[rows] for c in xc]
+    pairs_ab = [(a, b) for a in range(d) for b in range(a, d)] if tensor else []
 
     def terms(s):
         j = sub.idx[s]
-        sq = sum((xc[a][j] - xr[a]) ** 2 for a in range(len(xc)))
-        r = jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)) * (sq > 0.0)  # NaN-safe at r = 0
-        return jnp.where(sub.mask[s], model.kernel.w(r, model.h) * state.omega[j], 0.0)
+        rel = [xc[a][j] - xr[a] for a in range(d)]
+        sq = sum(c * c for c in rel)
+        r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # NaN-safe at r = 0
+        out = ()
+        if tensor:
+            g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * state.omega[j]
+            out = tuple(g * rel[a] * rel[b] for a, b in pairs_ab)
+        if fill:
+            out += (jnp.where(sub.mask[s], model.kernel.w(r, model.h) * state.omega[j], 0.0),)
+        return out
 
-    return _over_slots(sub, terms, jnp.zeros(rows.shape[0], state.x.dtype))
+    zero = jnp.zeros(rows.shape[0], state.x.dtype)
+    acc = _over_slots(sub, terms, (zero,) * (len(pairs_ab) + int(fill)))
+    b = None
+    if tensor:
+        entry = dict(zip(pairs_ab, acc))
+        b = jnp.stack([jnp.stack([entry[min(a, e), max(a, e)] for e in range(d)], -1) for a in range(d)], -2)
+    return b, (acc[-1] if fill else None)
 
 
 def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:
@@ -218,27 +259,6 @@ def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:
         sw = geom.s * jnp.where(geom.mask, model.kernel.w(geom.r, model.h), 0.0)
     wall_m = jnp.stack([jnp.stack([slot_sum(sw * geom.n[a] * geom.n[e]) for e in range(d)], -1) for a in range(d)], -2)
     return model.correction.matrix(b, wall_m)
-
-
-def _tensor(model: SPHALE, state: FluidState, nbr: Neighbours, rows: Array) -> Array:
-    """``B_i = sum_j omega_j grad_i W_ij (x) (x_j - x_i)`` (R, d, d) of the particles ``rows``."""
-    d = state.x.shape[1]
-    sub = Neighbours(idx=nbr.idx[:, rows], mask=nbr.mask[:, rows])
-    xc = _columns(state.x)
-    xr = [c[rows] for c in xc]
-    pairs_ab = [(a, b) for a in range(d) for b in range(a, d)]
-
-    def terms(s):
-        j = sub.idx[s]
-        rel = [xc[a][j] - xr[a] for a in range(d)]
-        sq = sum(c * c for c in rel)
-        r = jnp.where(sq > 0.0, jnp.sqrt(jnp.where(sq > 0.0, sq, 1.0)), 0.0)  # NaN-safe at r = 0
-        g = jnp.where(sub.mask[s], model.kernel.g(r, model.h) * (1.0 / model.beta), 0.0) * state.omega[j]
-        return tuple(g * rel[a] * rel[b] for a, b in pairs_ab)
-
-    zero = jnp.zeros(rows.shape[0], state.x.dtype)
-    entry = dict(zip(pairs_ab, _over_slots(sub, terms, (zero,) * len(pairs_ab))))
-    return jnp.stack([jnp.stack([entry[min(a, b), max(a, b)] for b in range(d)], -1) for a in range(d)], -2)
 
 
 def _correction(
