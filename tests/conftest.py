@@ -131,7 +131,7 @@ if _PROFILE:
     import json
     import time
 
-    _events: dict = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "names": []}
+    _events: dict = {"trace": 0.0, "lower": 0.0, "compile": 0.0, "names": [], "cache": []}
     _KEYS = {
         "/jax/core/compile/jaxpr_trace_duration": "trace",
         "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower",
@@ -147,9 +147,26 @@ if _PROFILE:
 
     jax.monitoring.register_event_duration_secs_listener(_listen)
 
+    import logging
+
+    class _CacheLog(logging.Handler):
+        """The persistent cache's hits and misses, with each program's cache key: the same
+        key missed in two tests is a program compiled twice."""
+
+        def emit(self, record):
+            msg = record.getMessage()
+            miss = msg.startswith("PERSISTENT COMPILATION CACHE MISS")
+            kind = "miss" if miss else "hit" if "cache hit" in msg else None
+            if kind:
+                _events["cache"].append((kind, str(record.args[0]), str(record.args[1])[-16:]))
+
+    _compiler_log = logging.getLogger("jax._src.compiler")
+    _compiler_log.setLevel(logging.DEBUG)
+    _compiler_log.addHandler(_CacheLog(logging.DEBUG))
+
     @pytest.hookimpl(hookwrapper=True)
     def pytest_runtest_protocol(item, nextitem):
-        _events.update(trace=0.0, lower=0.0, compile=0.0, names=[])
+        _events.update(trace=0.0, lower=0.0, compile=0.0, names=[], cache=[])
         t0 = time.perf_counter()
         yield
         row = dict(test=item.nodeid, seconds=time.perf_counter() - t0, **_events)

@@ -53,3 +53,37 @@ def test_multiplier_solves_the_interface_equations(plate):
         assert np.max(np.abs(residual)) <= 1e-12 * np.max(np.abs(rhs))
         once = np.asarray(solve_multiplier(*(jnp.asarray(a) for a in (Ks, gs, vs, Cs))))
         np.testing.assert_allclose(once, lam, rtol=1e-14, atol=1e-14 * np.max(np.abs(lam)))
+
+
+def test_plate_structure_inside_a_trace_equals_the_one_outside():
+    """The plate's host-built structure (lattice, walls, interface, the fixed lists and wall
+    rows) built inside a ``jax.jit`` trace (in ``jax.ensure_compile_time_eval``: concrete
+    arrays) equals, array for array, the one built outside a trace, where that context is
+    left off (it made the jitted list build's constants compile one program each)."""
+    import jax
+
+    from jaxfsi.scenes.hydrostatic_plate import model as hm
+
+    p = hp.HydrostaticPlateParams(fluid=hp.FluidParams(dx=0.1), snapshots=0)
+    hm._structure.cache_clear()
+    try:
+        outside = hm.structure(p)
+        hm._structure.cache_clear()
+        box = {}
+
+        def traced(x):
+            box["inside"] = hm.structure(p)
+            return x
+
+        jax.jit(traced)(1.0)
+        inside = box["inside"]
+    finally:
+        hm._structure.cache_clear()
+    fields = [f.name for f in dataclasses.fields(outside)]
+    assert "neighbours" in fields and "facet_slots" in fields
+    for name in fields:
+        a, b = jax.tree.leaves(getattr(outside, name)), jax.tree.leaves(getattr(inside, name))
+        assert len(a) == len(b), name
+        for u, w in zip(a, b, strict=True):
+            assert not isinstance(w, jax.core.Tracer), name
+            np.testing.assert_array_equal(np.asarray(u), np.asarray(w), err_msg=name)

@@ -318,7 +318,7 @@ def build(p: DamBreakElasticWallParams):
 
     mesh, solid = solid_model(p, dt)
     wet = so.wet_surface(mesh, mesh.edges("left", "top", "right"), so.GaussFacets(p.obstacle.facets_per_edge), dt)
-    _, n_out, length = wet.geometry(solid.mesh.X)
+    _, n_out, length = so.wet_geometry(wet, solid.mesh.X)
     interface = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length, s_fluid=length)
     cfg = search_config(p, x, interface.count + walls.rigid.count)
     scheme = MovingInterface(inner=scheme_of(p), search=cfg, wet=wet)
@@ -335,13 +335,19 @@ def build(p: DamBreakElasticWallParams):
         facet_slots=None,
         probes=jnp.asarray([int(mesh.nodes("top_left")[0])], jnp.int32),
     )
-    lists = _build_lists(scheme, model, fluid0, zeros)
+    lists = _placeholder_lists(scheme, model, fluid0, zeros)
     model = dataclasses.replace(model, neighbours=lists.pairs, facet_slots=lists.facets)
     return model, scheme, fluid0, solid0
 
 
-#: the initial lists, compiled once per structure (module level: a second build reuses it)
-_build_lists = jax.jit(lambda scheme, *args: scheme.build_lists(*args))
+def _placeholder_lists(scheme: MovingInterface, model: CoupledModel, fluid0, u) -> verlet.NeighbourLists:
+    """Zero lists of the shapes and dtypes that :meth:`MovingInterface.build_lists` gives
+    (traced for their shapes, not compiled): the model's lists are placeholders, since the
+    start builds the lists (``MovingInterface.init``) and every step takes them, with the
+    interface geometry, from the state (``MovingInterface.current``). Building them here as
+    well was a program of its own: 1.4 s of a cold run's compile (2-core CPU)."""
+    shapes = jax.eval_shape(scheme.build_lists, model, fluid0, u)
+    return jax.tree.map(lambda a: jax.device_put(np.zeros(a.shape, a.dtype)), shapes)
 
 
 # --- what a run reports ---------------------------------------------------------------------

@@ -7,7 +7,7 @@ mesh2d.py, materials.py, continuum.py), stability limit (stability.py); docs/sol
 from .continuum import Continuum2D, continuum, solve_static
 from .elements import Q4, Q9, ElementType
 from .materials import Material, SaintVenantKirchhoff, SmallStrain
-from .mesh2d import GaussFacets, Mesh2D, MidpointFacets, WetSurface, rectangle, wet_surface
+from .mesh2d import GaussFacets, Mesh2D, MidpointFacets, WetSurface, rectangle, wet_geometry, wet_surface
 from .newmark import SolidModel, Stage, correct, predict, step
 from .stability import ElementBound, Lanczos, check_time_step, critical_time_step, max_frequency
 from .state import SolidState
@@ -42,5 +42,6 @@ __all__ = [
     "solve_static",
     "step",
     "uniform_bar",
+    "wet_geometry",
     "wet_surface",
 ]

@@ -116,6 +116,7 @@ class Continuum2D(eqx.Module):
         m = jnp.zeros(self.n_nodes, dtype=me.dtype).at[self.elements].add(me)
         return jnp.stack([m, m], axis=-1)
 
+    @eqx.filter_jit
     def gravity(self, g) -> Array:
         """Body load of the gravity vector ``g`` (2,) m/s^2: ``m_a g`` (n_nodes, 2), N/m."""
         return self.lumped_mass() * jnp.asarray(g, dtype=self.X.dtype)

@@ -17,6 +17,7 @@ from __future__ import annotations
 import abc
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 import numpy as np
 from jax import Array
@@ -220,6 +221,13 @@ class WetSurface(eqx.Module):
     def B(self, x: Array, v: Array) -> Array:
         """Outward normal components (K,) of the nodal field ``v`` (n_nodes, 2) at the facets."""
         return jnp.einsum("kad,kad->k", self.B_rows(x), v[self.nodes])
+
+
+@jax.jit
+def wet_geometry(wet: WetSurface, x: Array) -> tuple[Array, Array, Array]:
+    """:meth:`WetSurface.geometry` as one compiled program, for the scene builds (run
+    eagerly, its dozen operations were a compile each: 0.5 s of a cold build, 2-core CPU)."""
+    return wet.geometry(x)
 
 
 def wet_surface(

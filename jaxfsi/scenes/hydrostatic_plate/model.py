@@ -113,8 +113,22 @@ def structure(p: HydrostaticPlateParams) -> Structure:
 
 @functools.lru_cache(maxsize=8)
 def _structure(p: HydrostaticPlateParams) -> Structure:
-    with jax.ensure_compile_time_eval():
-        return _build_structure(p)
+    if _tracing():  # concrete values inside a trace: every operation evaluated on the spot
+        with jax.ensure_compile_time_eval():
+            return _build_structure(p)
+    # outside a trace the same code, without the evaluation context: there it also evaluates,
+    # one compile each, the constants inside the jitted list build (iotas, zeros, masks), a
+    # cold run's 1.7 s of 4.2 s of small programs (2-core CPU)
+    return _build_structure(p)
+
+
+def _tracing() -> bool:
+    """Whether a ``jax.jit``/``jax.grad`` trace is under way (True where JAX does not say)."""
+    try:
+        from jax._src.core import trace_state_clean
+    except ImportError:  # pragma: no cover - another JAX: keep the evaluation context
+        return True
+    return not trace_state_clean()
 
 
 def _build_structure(p: HydrostaticPlateParams) -> Structure:
@@ -132,7 +146,7 @@ def _build_structure(p: HydrostaticPlateParams) -> Structure:
 
     mesh = plate_mesh(s)
     wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(s.facets_per_edge), dtype=dt)
-    centres, n_out, length = wet.geometry(jnp.asarray(mesh.X, dt))
+    centres, n_out, length = so.wet_geometry(wet, jnp.asarray(mesh.X, dt))
     interface = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length * 1.0, s_fluid=length)
 
     # fixed lists at t = 0, radius 2h + skin; facet centres ordered [interface | rigid]

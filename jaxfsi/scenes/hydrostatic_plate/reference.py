@@ -67,7 +67,7 @@ def _load(wet, X, f_body, pressure):
     """The static load (n_nodes, 2), N/m: the pressure ``pressure`` (Pa) on the wet edge
     through the interface's consistent ``L_p``, plus the self-weight ``f_body``. One compiled
     program (op by op, its 28 operations compiled apart: about 1.3 s of a cold run)."""
-    _, n_out, length = wet.geometry(X)
+    _, n_out, length = so.wet_geometry(wet, X)
     itf = InterfaceMap(nodes=wet.nodes, weights=wet.N, normals=-n_out, S=length, s_fluid=length)
     return itf.Lp(jnp.full(itf.count, pressure, X.dtype), X.shape[0]) + f_body
 
