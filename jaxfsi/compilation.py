@@ -25,6 +25,7 @@ import warnings
 from pathlib import Path
 
 import jax
+import numpy as np
 
 #: the duration events (s) that together make up a compile (JAX names)
 COMPILE_EVENTS = (
@@ -202,3 +203,13 @@ def enable_cache(directory: str | os.PathLike | None = None, *, enabled: bool = 
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     cc.reset_cache()  # a process that compiled before this call had found no cache
     return str(path)
+
+
+def constant(value, dtype) -> jax.Array:
+    """``value`` (a number, a nested list or a NumPy array) as a device array of ``dtype``,
+    with no compile: ``jnp.asarray`` of host data compiles a small program per shape and
+    dtype in JAX 0.10.2 (``stage``, ``convert_element_type``), as ``jnp.zeros`` and
+    ``jnp.full`` do (``broadcast_in_dim``); ``jax.device_put`` of the NumPy array does not.
+    For the constants of a scene build: inside a trace the result is a constant of it. Not
+    for values that may be JAX tracers (a differentiated parameter): those stay ``jnp``."""
+    return jax.device_put(np.asarray(value, dtype=dtype))

@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import fluid as fl
 from .. import solid as so
+from ..compilation import constant
 from ..coupling import (
     GC,
     MGC,
@@ -313,21 +314,23 @@ def assemble(p: Shock1DParams):
         eos = fl.LinearEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), p_ref=jnp.asarray(p_init, dt))
         rho_init = f.rho0
     else:
-        eos = fl.TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=jnp.asarray(7.0, dt))
+        eos = fl.TaitEOS(rho0=jnp.asarray(f.rho0, dt), c0=jnp.asarray(f.c0, dt), gamma=constant(7.0, dt))
         rho_init = fl.TaitEOS(rho0=f.rho0, c0=f.c0, gamma=7.0).density(p_init)  # a float, or a tracer
     fluid_model = fl.SPHALE(
         eos=eos,
         kernel=kernel,
-        h=jnp.asarray(h, dt),
-        beta=jnp.asarray(beta, dt),
-        gravity=jnp.zeros(1, dt),
+        h=constant(h, dt),
+        beta=constant(beta, dt),
+        gravity=constant(np.zeros(1), dt),
         reconstruction=fl.MUSCL() if f.reconstruction is ReconstructionKind.MUSCL else fl.FirstOrder(),
         wall_weight=fl.LatticeWallWeight() if f.wall_weight is WallWeightKind.LATTICE else fl.KernelWallWeight(),
         mass_flux=f.mass_flux,
     )
     x = -f.length + (np.arange(n) + 0.5) * dx
-    end = fl.WallFacets(x=jnp.asarray([[-f.length]], dt), n=jnp.asarray([[-1.0]], dt), s=jnp.ones(1, dt))
-    empty = fl.WallFacets(x=jnp.zeros((0, 1), dt), n=jnp.zeros((0, 1), dt), s=jnp.zeros(0, dt))
+    end = fl.WallFacets(x=constant([[-f.length]], dt), n=constant([[-1.0]], dt), s=constant(np.ones(1), dt))
+    empty = fl.WallFacets(
+        x=constant(np.zeros((0, 1)), dt), n=constant(np.zeros((0, 1)), dt), s=constant(np.zeros(0), dt)
+    )
     walls = FluidWalls(
         rigid=empty if held else end,
         pressure_n=end.n if held else empty.n,
@@ -335,22 +338,24 @@ def assemble(p: Shock1DParams):
         pressure_p=jnp.asarray([ld.p0] if held else [], dt),
     )
     fluid0 = fl.FluidState(
-        x=jnp.asarray(x[:, None], dt),
-        v=jnp.zeros((n, 1), dt),
-        omega=jnp.full(n, dx, dt),
+        x=constant(x[:, None], dt),
+        v=constant(np.zeros((n, 1)), dt),
+        omega=constant(np.full(n, dx), dt),
         mass=jnp.full(n, rho_init * dx, dt),
         wall_x=end.x if held else empty.x,
     )
     material = so.LinearElastic(E=jnp.asarray(s.E, dt), rho=jnp.asarray(s.rho, dt))
     bar = so.uniform_bar(s.length, s.elements, jnp.asarray(s.area, dt), material, dt)
-    free = jnp.ones((s.elements + 1, 1), dt).at[-1].set(0.0)
-    solid_model = so.SolidModel(mesh=bar, free=free, f_body=jnp.zeros((s.elements + 1, 1), dt))
+    free = np.ones((s.elements + 1, 1))
+    free[-1] = 0.0  # the far end clamped
+    nodes0 = constant(np.zeros((s.elements + 1, 1)), dt)
+    solid_model = so.SolidModel(mesh=bar, free=constant(free, dt), f_body=nodes0)
     interface = InterfaceMap(
-        nodes=jnp.zeros((1, 1), jnp.int32),
-        weights=jnp.ones((1, 1), dt),
-        normals=jnp.ones((1, 1), dt),
+        nodes=constant(np.zeros((1, 1)), np.int32),
+        weights=constant(np.ones((1, 1)), dt),
+        normals=constant(np.ones((1, 1)), dt),
         S=jnp.asarray([s.area], dt),
-        s_fluid=jnp.ones(1, dt),
+        s_fluid=constant(np.ones(1), dt),
     )
     model = CoupledModel(
         fluid=fluid_model,
@@ -360,8 +365,7 @@ def assemble(p: Shock1DParams):
         interface=interface,
         section=jnp.asarray(s.area, dt),
     )
-    zeros = jnp.zeros((s.elements + 1, 1), dt)
-    solid0 = so.SolidState(u=zeros, v=zeros, a=zeros)
+    solid0 = so.SolidState(u=nodes0, v=nodes0, a=nodes0)
     return model, fluid0, solid0
 
 
