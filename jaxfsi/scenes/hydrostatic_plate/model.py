@@ -14,6 +14,7 @@ import numpy as np
 
 from ... import fluid as fl
 from ... import solid as so
+from ...compilation import constant
 from ...coupling import CoupledModel, InterfaceMap
 from ...fluid import cells
 from ...fluid.boundary import FluidWalls
@@ -39,12 +40,13 @@ def _build(x, facet_x, grid, radius, capacity, cell_capacity, facet_capacity, fa
     return pairs, cells.build_cross(x, facet_x, grid, radius, facet_capacity, facet_cell_capacity)
 
 
-def _trimmed(search: cells.NeighbourSearch, what: str):
-    """Slots cut to the largest count found; ``RuntimeError`` if the search overflowed."""
+def _trimmed(search: cells.NeighbourSearch, what: str) -> tuple[np.ndarray, np.ndarray]:
+    """Slots cut to the largest count found, on the host (NumPy: slicing the device arrays
+    compiled a program per slice); ``RuntimeError`` if the search overflowed."""
     if bool(search.overflow):
         raise RuntimeError(f"the {what} search overflowed (max count {int(search.max_count)}): raise its capacity")
     k = max(1, int(search.max_count))
-    return search.neighbours.idx[:k], search.neighbours.mask[:k]
+    return np.asarray(search.neighbours.idx)[:k], np.asarray(search.neighbours.mask)[:k]
 
 
 def _wall_rows(idx, mask) -> FacetSlots:
@@ -52,10 +54,14 @@ def _wall_rows(idx, mask) -> FacetSlots:
     them, fixed for the run as the lists are): every wall pass, the facet relation and the
     hydrostatic wall state's ``B_i`` among them, then runs over R columns instead of N.
     The host-side counterpart of :func:`~jaxfsi.fluid.walls.compact_rows` for lists built
-    once, whose row count is known: no capacity, no padded rows, no compiled programs."""
-    rows = np.nonzero(np.asarray(mask).any(axis=0))[0].astype(np.int32)
+    once, whose row count is known: no capacity, no padded rows, no compiled programs (the
+    slots ``idx, mask`` NumPy arrays, cut on the host and put on the device as they are)."""
+    rows = np.nonzero(mask.any(axis=0))[0].astype(np.int32)
     return FacetSlots(
-        idx=idx[:, rows], mask=mask[:, rows], rows=jnp.asarray(rows), row_mask=jnp.ones(rows.shape[0], bool)
+        idx=constant(idx[:, rows], np.int32),
+        mask=constant(mask[:, rows], bool),
+        rows=constant(rows, np.int32),
+        row_mask=constant(np.ones(rows.shape[0]), bool),
     )
 
 
@@ -169,7 +175,7 @@ def _build_structure(p: HydrostaticPlateParams) -> Structure:
         mesh=mesh,
         walls=walls,
         interface=interface,
-        neighbours=fl.Neighbours(idx=idx, mask=mask),
+        neighbours=fl.Neighbours(idx=constant(idx, np.int32), mask=constant(mask, bool)),
         facet_slots=_wall_rows(fidx, fmask),
         probes=jnp.asarray([_midspan_node(mesh, "centre"), _midspan_node(mesh, "top")], jnp.int32),
         beta=float(lattice_beta(WendlandC2(2), f.h_factor)),
