@@ -42,6 +42,7 @@ from matplotlib.path import Path as MplPath
 
 from .. import fluid as fl
 from .. import solid as so
+from ..compilation import constant
 from ..coupling import GC, MGC, CoupledModel, InterfaceMap, SameStep
 from ..coupling.moving import MovingInterface
 from ..fluid import verlet
@@ -345,9 +346,11 @@ def _placeholder_lists(scheme: MovingInterface, model: CoupledModel, fluid0, u) 
     (traced for their shapes, not compiled): the model's lists are placeholders, since the
     start builds the lists (``MovingInterface.init``) and every step takes them, with the
     interface geometry, from the state (``MovingInterface.current``). Building them here as
-    well was a program of its own: 1.4 s of a cold run's compile (2-core CPU)."""
+    well was a program of its own: 1.4 s of a cold run's compile (2-core CPU). The host-side
+    sibling of :func:`~jaxfsi.fluid.verlet.stale` (whose ``jnp.zeros``, made inside the
+    traced start, cost nothing there; here, eagerly, they would compile one program each)."""
     shapes = jax.eval_shape(scheme.build_lists, model, fluid0, u)
-    return jax.tree.map(lambda a: jax.device_put(np.zeros(a.shape, a.dtype)), shapes)
+    return jax.tree.map(lambda a: constant(np.zeros(a.shape), a.dtype), shapes)
 
 
 # --- what a run reports ---------------------------------------------------------------------
