@@ -87,6 +87,20 @@ class ChunkProgram(abc.ABC):
         returns ``state`` (the chunk's start) with fresh lists of them."""
         raise NotImplementedError
 
+    def exported(self, state):
+        """The state as the caller sees it (``on_chunk``, checkpoints, the result): by
+        default the program's own. A program whose state is laid out for its devices
+        (:class:`jaxfsi.simulate_slabs.SlabFlowProgram`) gives the single-device one."""
+        return state
+
+    def time(self, state) -> float:
+        """The physical time of ``state``, s."""
+        return float(np.asarray(state.t))
+
+    def imported(self, state):
+        """The inverse of :meth:`exported`: the program's state from a caller's (a restart)."""
+        return state
+
     def accepted(self, records: dict[str, np.ndarray]) -> None:  # noqa: B027 (optional hook)
         """Called with every chunk that was kept (e.g. to accumulate a blow-up scale)."""
 
@@ -201,7 +215,7 @@ def run_chunks(
                     f"{int(lists.outside)} particles outside the domain box at the start in the fluid",
                     0,
                     "fluid",
-                    float(np.asarray(state.t)),
+                    program.time(state),
                 )
             program.grow(lists)
             state, rec0 = program.start()
@@ -209,10 +223,11 @@ def run_chunks(
             lists = program.lists(state)
         if restart is None:
             if on_chunk:
-                on_chunk(rec0, state)
+                on_chunk(rec0, program.exported(state))
             parts = [rec0]
         else:
-            state = restart.state(program.restore(state, restart.host))
+            template = program.exported(program.restore(state, restart.host))
+            state = program.imported(restart.state(template))
             parts = []
         done, builds, kept = first, 0, 0
         wall, rerun = 0.0, 0.0
@@ -226,7 +241,7 @@ def run_chunks(
                     new, rec = program.chunk(program.cleared(state), n, rows)
                     lists = program.lists(new)
                     if lists is not None and bool(lists.overflow):
-                        err = overflow_error(lists, done + k, n, float(np.asarray(state.t)))
+                        err = overflow_error(lists, done + k, n, program.time(state))
                         if err is not None:
                             raise err
                         state = program.regrow(state, lists)
@@ -241,9 +256,9 @@ def run_chunks(
                     if bad is not None:
                         valid = _concat([*got, {key: v[: bad.row] for key, v in recs.items()}])
                         if on_chunk and valid["t"].shape[0] > 0:
-                            on_chunk(valid, start)
+                            on_chunk(valid, program.exported(start))
                         step = done + k + bad.row + 1
-                        t_last = float(valid["t"][-1]) if valid["t"].shape[0] else float(np.asarray(state.t))
+                        t_last = float(valid["t"][-1]) if valid["t"].shape[0] else program.time(state)
                         raise SimulationError(
                             f"{bad.kind} at step {step} in the {bad.where} (last good time t = {t_last:.6g} s)",
                             step,
@@ -259,17 +274,19 @@ def run_chunks(
                 recs = _concat(got)
                 done, kept = done + length, kept + 1
                 parts.append(recs)
+                saving = checkpoint and checkpoint_every and (kept % checkpoint_every == 0 or done == steps)
+                public = program.exported(state) if on_chunk or saving else None
                 if on_chunk:
-                    on_chunk(recs, state)
-                if checkpoint and checkpoint_every and (kept % checkpoint_every == 0 or done == steps):
-                    checkpoint(state, done, program.host_values())
+                    on_chunk(recs, public)
+                if saving:
+                    checkpoint(public, done, program.host_values())
         finally:
             bar.close()
     stats = meter.stats
     records = _concat(parts)
     return LoopResult(
         records=records,
-        state=state,
+        state=program.exported(state),
         steps=steps - first,
         wall_time_s=max(wall, 0.0),
         compile_time_s=stats.seconds,

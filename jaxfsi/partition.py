@@ -26,12 +26,30 @@ machine's cores, so they show the communication's cost and never a speed-up.
 
 from __future__ import annotations
 
+import enum
+
 import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
-#: the mesh axis of the particles
+#: the mesh axis of the particles (that of the slabs too, :mod:`jaxfsi.fluid.slabs`)
 AXIS = "particles"
+
+
+class Decomposition(enum.Enum):
+    """How a run of several devices is split.
+
+    - ``SLABS``: spatial slabs with halo exchange (:mod:`jaxfsi.fluid.slabs`): each device
+      steps its own particles; the whole state is gathered only at list builds. Fluid-only
+      runs; the inner slabs must be at least as wide as the halo.
+    - ``PARTITIONER``: XLA's automatic partitioning of the single-device program from the
+      placements of this module (every neighbour pass gathers the particle fields).
+    """
+
+    SLABS = "slabs"
+    PARTITIONER = "partitioner"
+
+
 #: ``devices = 0`` (automatic) uses every visible accelerator for runs of at least this many
 #: particles, one device below it and always on the CPU (forced host devices share the cores)
 AUTO_MIN_PARTICLES = 500_000

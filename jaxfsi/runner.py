@@ -202,6 +202,8 @@ def _run(scene, params, out, progress, plots, magnification, cache, resumed: _Re
             saving["count"] += 1
 
         kw = {"checkpoint": save if saves is not None else None, "checkpoint_every": every, "devices": devices}
+        if hasattr(params, "decomposition"):
+            kw["decomposition"] = params.decomposition
         if resumed is not None:
             at = resumed.saved
             kw["restart"] = Restart(at.steps, at.host, lambda template: checkpoint.restored(template, at.leaves))

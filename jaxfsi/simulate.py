@@ -385,6 +385,7 @@ def simulate_flow(
     checkpoint=None,
     checkpoint_every: int = 1,
     devices: int = 1,
+    decomposition: partition.Decomposition = partition.Decomposition.SLABS,
 ) -> FlowOutput:
     """Run ``steps`` steps of the fluid in its rigid tank from ``fluid0``, in chunks of
     ``chunk`` steps (each call of the compiled program: up to ``rows`` steps).
@@ -394,10 +395,17 @@ def simulate_flow(
     not recompile). A chunk whose lists overflowed is re-run from its start with the grown
     capacities. NaN, a blow-up, or a particle outside the grid box raises
     :class:`SimulationError` naming the step. ``restart``, ``checkpoint``, ``checkpoint_every``:
-    as for :func:`simulate`. ``devices``: the particle axis split over the first that many
-    devices (:mod:`jaxfsi.partition`).
+    as for :func:`simulate`. ``devices``: the run split over the first that many devices,
+    by ``decomposition`` (:class:`jaxfsi.partition.Decomposition`): XLA's partitioner
+    (:mod:`jaxfsi.partition`) or slabs with halo exchange (:mod:`jaxfsi.fluid.slabs`).
     """
-    program = FlowProgram(model, cfg, fluid0, monitor, blow_up, devices)
+    decomposition = partition.Decomposition(decomposition)
+    if devices > 1 and decomposition is partition.Decomposition.SLABS:
+        from .simulate_slabs import SlabFlowProgram
+
+        program = SlabFlowProgram(model, cfg, fluid0, monitor, blow_up, devices)
+    else:
+        program = FlowProgram(model, cfg, fluid0, monitor, blow_up, devices)
     kw = {"restart": restart, "checkpoint": checkpoint, "checkpoint_every": checkpoint_every}
     out = run_chunks(program, steps, chunk=chunk, rows=rows, on_chunk=on_chunk, progress=progress, label=label, **kw)
     return FlowOutput(

@@ -40,7 +40,7 @@ GROUP_SECONDS = {
     "test_dam_break_elastic_wall.py": 53,
     "test_solid_2d.py": 41,
     "test_benchmarks_smoke.py[fluid_2d.py]": 31,
-    "test_partition.py": 29,  # with the partition benchmark's smoke run (JOINED)
+    "test_partition.py": 95,  # with the partition benchmark's smoke run and test_slabs.py (JOINED)
     "test_wall_cavity.py": 32,
     "test_still_water.py": 25,
     "test_benchmarks_smoke.py[gradients.py]": 24,
@@ -69,6 +69,7 @@ SPLIT = ("test_benchmarks_smoke.py", "test_notebooks.py")
 #: the same time on the two workers, both would compile them)
 JOINED = {
     "test_benchmarks_smoke.py[partition_2d.py]": "test_partition.py",
+    "test_slabs.py": "test_partition.py",
     "test_benchmarks_smoke.py[speed_vs_error_2d.py]": "test_hydrostatic_plate.py",
     "test_benchmarks_smoke.py[dam_break_resolution.py]": "test_compile_once.py",
     "test_notebooks.py[04_identify_plate.ipynb]": "test_gradients_2d.py",

@@ -86,6 +86,10 @@ EXPECTED = {
         "speed_vs_error_2d.json",
         ["cases/*/wall_time_s", "cases/*/compile_time_s", "cases/*/midspan_mean_m", "cases/*/mean_error_fe"],
     ),
+    "partition_2d.py": (
+        "partition_2d.json",
+        ["cases/*/ms_per_step/*", "cases/*/compile_s/*", "cases/*/slowdown", "cases/*/max_relative_difference/*"],
+    ),
     "compile_times.py": ("compile_times.json", ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s"]),
     "coupled_profile.py": (
         "coupled_profile.json",

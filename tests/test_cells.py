@@ -280,3 +280,39 @@ def test_cross_search_flags_overflow():
     assert bool(few_slots.overflow) and int(few_slots.max_count) > 8
     small_cells = _cross_jit(jnp.asarray(x), jnp.asarray(y), grid, 0.05, capacity=64, cell_capacity=4)
     assert bool(small_cells.overflow) and int(small_cells.max_cell_count) > 4
+
+
+def test_invalid_entries_take_no_part_and_leave_the_valid_lists_as_they_are():
+    """A ``valid`` mask (the empty slots of the slabs' buffers, jaxfsi/fluid/slabs.py):
+    invalid entries scattered anywhere, inside the box and outside it, list nobody, are
+    listed by nobody and count neither in a cell nor outside; every valid entry's list is
+    that of a build of the valid entries alone, in the same slot order (the order the slab
+    decomposition's exactness rests on); the cross search likewise for its queries."""
+    rng = np.random.default_rng(3)
+    x = rng.uniform(0.0, 1.0, size=(600, 2))
+    valid = rng.uniform(size=600) > 0.3
+    x[~valid] = rng.uniform(-3.0, 3.0, size=((~valid).sum(), 2))  # many outside the box
+    ids = np.flatnonzero(valid)
+    grid = make_grid([0.0, 0.0], [1.0, 1.0], 0.07)
+    masked = jbuild(jnp.asarray(x), grid, 0.07, capacity=40, cell_capacity=24, valid=jnp.asarray(valid))
+    alone = jbuild(jnp.asarray(x[valid]), grid, 0.07, capacity=40, cell_capacity=24)
+    assert not bool(masked.overflow) and int(masked.outside) == 0
+    got, ref = lists(masked), lists(alone)
+    assert [got[i] for i in ids] == [ids[r].tolist() for r in ref]
+    assert all(got[i] == [] for i in np.flatnonzero(~valid))
+    assert int(masked.max_count) == int(alone.max_count)
+    assert int(masked.max_cell_count) == int(alone.max_cell_count)
+    facets = rng.uniform(0.0, 1.0, size=(80, 2))
+    cm = _cross_jit(
+        jnp.asarray(x), jnp.asarray(facets), grid, 0.07, capacity=16, cell_capacity=16, valid=jnp.asarray(valid)
+    )
+    ca = _cross_jit(jnp.asarray(x[valid]), jnp.asarray(facets), grid, 0.07, capacity=16, cell_capacity=16)
+    assert int(cm.outside) == 0 and not bool(cm.overflow)
+    gc, rc = lists(cm), lists(ca)
+    assert [gc[i] for i in ids] == rc and all(gc[i] == [] for i in np.flatnonzero(~valid))
+    # without the mask the same points overflow (outside the box): the mask is what hides them
+    out_of_box = int(np.sum(np.any((x < 0.0) | (x > grid.upper[0]), axis=1)))
+    assert (
+        out_of_box > 100
+        and int(jbuild(jnp.asarray(x), grid, 0.07, capacity=40, cell_capacity=24).outside) == out_of_box
+    )

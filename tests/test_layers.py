@@ -38,7 +38,8 @@ ALLOWED = {
     "coupling": {"fluid", "solid"},
     "io": {"fluid", "solid", "coupling", "reference"},
     "scenes": {"fluid", "solid", "coupling", "reference", "io"},
-    "simulate": {"fluid", "solid", "coupling", "io", "hostloop"},
+    "simulate": {"fluid", "solid", "coupling", "io", "hostloop", "simulate_slabs"},
+    "simulate_slabs": {"fluid", "simulate", "hostloop"},
     "hostloop": {"fluid", "solid", "coupling", "io", "simulate"},
     "diff": {"fluid", "solid", "coupling", "reference", "io", "scenes", "simulate", "hostloop", "sweep"},
 }

@@ -24,6 +24,7 @@ CHILD = textwrap.dedent(
     import jax
     import numpy as np
     from jaxfsi import partition
+    from jaxfsi.partition import Decomposition
     from jaxfsi.runner import run_scene
     from jaxfsi.scenes import dam_break as db
     from jaxfsi.scenes.registry import get
@@ -33,12 +34,15 @@ CHILD = textwrap.dedent(
     model, cfg, f0 = db.build(p)
     steps, monitor = db.steps(p, model), get("dam-break").monitor(p)  # run_scene's monitor
     one = simulate_flow(model, cfg, f0, steps, monitor=monitor, progress=False, devices=1)
-    four = simulate_flow(model, cfg, f0, steps, monitor=monitor, progress=False, devices=4)
+    four = simulate_flow(
+        model, cfg, f0, steps, monitor=monitor, progress=False, devices=4, decomposition=Decomposition.PARTITIONER
+    )
     diff = {}
     for k in ("x", "v", "mass", "omega"):
         a, b = np.asarray(getattr(one.state.fluid, k)), np.asarray(getattr(four.state.fluid, k))
         diff[k] = float(np.max(np.abs(a - b)) / np.max(np.abs(a)))
-    summary = run_scene("dam-break", dataclasses.replace(p, devices=4), None, progress=False, plots=False)
+    p4 = dataclasses.replace(p, devices=4, decomposition=Decomposition.PARTITIONER)
+    summary = run_scene("dam-break", p4, None, progress=False, plots=False)
     width = four.state.lists.pairs.idx.shape[1]
     placed = partition.place(four.state, partition.particle_mesh(4), f0.x.shape[0], width)
     print("RESULT " + json.dumps({

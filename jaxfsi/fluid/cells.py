@@ -170,9 +170,11 @@ def _check_args(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: 
             raise ValueError(f"radius={r} exceeds the grid's cell size {grid.cell_size}")
 
 
-def _cells(x: Array, grid: CellGrid):
+def _cells(x: Array, grid: CellGrid, valid: Array | None = None):
     """Cell id of each point (with the ghost layer), the count of points outside the grid
-    box, the linear strides and the number of cells."""
+    box, the linear strides and the number of cells. A point that ``valid`` (N,) marks
+    False gets the id ``n_cells`` (past every cell: it sorts last and no cell holds it) and
+    is never counted outside."""
     n, d = x.shape
     dtype, cs = x.dtype, grid.cell_size
     padded = [s + 2 for s in grid.shape]
@@ -193,7 +195,15 @@ def _cells(x: Array, grid: CellGrid):
         t = (xa - origin[a]) / jnp.asarray(cs, dtype)
         t = jnp.clip(jnp.where(jnp.isnan(t), 0.0, t), 0.0, grid.shape[a] - 1)
         cid = cid + (jnp.floor(t).astype(jnp.int32) + 1) * strides[a]
+    if valid is not None:
+        cid, inside = jnp.where(valid, cid, n_cells), inside | ~valid
     return cid, jnp.sum(~inside, dtype=jnp.int32), strides, n_cells
+
+
+def _query_cells(cid: Array, strides: list[int], n_cells: int) -> Array:
+    """The cells the queries search from: an invalid point's (``n_cells``) replaced by the
+    first interior cell, whose 3^d neighbours all exist (its results are masked)."""
+    return jnp.where(cid == n_cells, sum(strides), cid)
 
 
 def _strip_words(xq, cq, xs, start, strides, window: int, self_pos, radius):
@@ -266,10 +276,17 @@ def _result(idx, mask, total, max_cell, outside, radius, grid: CellGrid, capacit
     )
 
 
-def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
+def build(
+    x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int, valid: Array | None = None
+) -> NeighbourSearch:
     """Neighbour lists of the positions ``x`` (N, d), m: every ``j != i`` with
-    ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, in no particular order;
-    the other slots are masked and hold ``i``.
+    ``|x_j - x_i| < radius`` in the first slots of ``(capacity, N)``, ordered by cell and,
+    within a cell, by index; the other slots are masked and hold ``i``.
+
+    ``valid`` (N,) bool, optional: the entries that take part. An invalid entry (an empty
+    slot of a fixed-size buffer, :mod:`jaxfsi.fluid.slabs`) lists nobody, nobody lists it,
+    and it is neither counted in a cell nor outside the grid, wherever it lies. The lists of
+    the valid entries are those of the valid entries alone, in the same order.
 
     ``capacity`` and ``cell_capacity`` are static ints; ``radius`` (m) may be traced and must
     not exceed ``grid.cell_size`` (else ``ValueError`` if concrete, ``overflow`` if traced).
@@ -283,22 +300,35 @@ def build(x: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -
         z = jnp.zeros((), jnp.int32)
         return NeighbourSearch(Neighbours(empty, empty.astype(bool)), jnp.zeros((), bool), z, z, z)
     radius = jnp.asarray(radius, x.dtype)
-    cid, outside, strides, n_cells = _cells(x, grid)
-    scid, order = _sort_by_cell(cid, n_cells)
+    cid, outside, strides, n_cells = _cells(x, grid, valid)
+    scid, order = _sort_by_cell(cid, n_cells + (valid is not None))
     start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
     max_cell = jnp.max(start[1:] - start[:-1])
     xs = [x[order, a] for a in range(x.shape[1])]  # sorted coordinates, d x (N,)
     q = lax.iota(jnp.int32, n)  # sorted position of each sorted particle
+    cq = scid if valid is None else _query_cells(scid, strides, n_cells)
     # queries in the sorted order (neighbouring queries share candidates: cache friendly)
-    words, lo, n_words = _strip_words(xs, scid, xs, start, strides, 3 * cell_capacity, q, radius)
+    words, lo, n_words = _strip_words(xs, cq, xs, start, strides, 3 * cell_capacity, q, radius)
     inv = jnp.zeros(n, jnp.int32).at[order].set(q)
     idx, mask, total = _compact(words[:, inv], lo[:, inv], n_words, order, capacity, q)
+    if valid is not None:
+        idx, mask, total = _masked(idx, mask, total, valid, q)
     return _result(idx, mask, total, max_cell, outside, radius, grid, capacity, cell_capacity)
 
 
-def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int) -> NeighbourSearch:
+def _masked(idx: Array, mask: Array, total: Array, valid: Array, default: Array):
+    """The lists of the invalid queries emptied (their slots masked, holding ``default``)."""
+    mask = mask & valid[None, :]
+    return jnp.where(mask, idx, default[None, :]), mask, jnp.where(valid, total, 0)
+
+
+def build_cross(
+    x: Array, sources: Array, grid: CellGrid, radius, capacity: int, cell_capacity: int, valid: Array | None = None
+) -> NeighbourSearch:
     """For each query point ``x`` (N, d), every source point ``sources`` (M, d) with
     ``|y_k - x_i| < radius``, in the first slots of ``(capacity, N)`` (masked slots hold 0).
+    ``valid`` (N,): the queries that take part (as for :func:`build`; an invalid query lists
+    no source and is not counted outside).
 
     Used for the particle-facet lists (sources: facet centres). ``overflow``, ``max_count``,
     ``max_cell_count`` (sources per cell) and ``outside`` (queries *or* sources outside
@@ -314,7 +344,9 @@ def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int,
         return NeighbourSearch(Neighbours(idx, idx.astype(bool)), jnp.zeros((), bool), z, z, z)
     radius = jnp.asarray(radius, x.dtype)
     cid_s, out_s, strides, n_cells = _cells(sources.astype(x.dtype), grid)
-    cid_q, out_q, _, _ = _cells(x, grid)
+    cid_q, out_q, _, _ = _cells(x, grid, valid)
+    if valid is not None:
+        cid_q = _query_cells(cid_q, strides, n_cells)
     scid, order = _sort_by_cell(cid_s, n_cells)
     start = jnp.searchsorted(scid, lax.iota(jnp.int32, n_cells + 1)).astype(jnp.int32)
     max_cell = jnp.max(start[1:] - start[:-1])
@@ -322,6 +354,8 @@ def build_cross(x: Array, sources: Array, grid: CellGrid, radius, capacity: int,
     xq = [x[:, a] for a in range(x.shape[1])]
     words, lo, n_words = _strip_words(xq, cid_q, xs, start, strides, 3 * cell_capacity, None, radius)
     idx, mask, total = _compact(words, lo, n_words, order, capacity, jnp.zeros(n, jnp.int32))
+    if valid is not None:
+        idx, mask, total = _masked(idx, mask, total, valid, jnp.zeros(n, jnp.int32))
     return _result(idx, mask, total, max_cell, out_s + out_q, radius, grid, capacity, cell_capacity)
 
 

@@ -108,16 +108,18 @@ class NeighbourLists(eqx.Module):
 
 
 @jax.jit
-def build(cfg: SearchConfig, x: Array, facet_x: Array) -> NeighbourLists:
+def build(cfg: SearchConfig, x: Array, facet_x: Array, valid: Array | None = None) -> NeighbourLists:
     """Fresh lists for particles ``x`` (N, d) and facet centres ``facet_x`` (K, d); the pair
-    lists have ``padded_size(N, cfg.pad_multiple)`` columns.
+    lists have ``padded_size(N, cfg.pad_multiple)`` columns. ``valid`` (N,) bool, optional:
+    the entries that are particles (the others, empty slots of a fixed-size buffer, list
+    nothing and are listed by nobody: :func:`jaxfsi.fluid.cells.build`).
 
     Compiled (one program per configuration and shapes), so a call from the host costs one
     compilation instead of the op-by-op dispatch of the cell-list build (measured: 21.9 s
     eager against 4.8 s compiled for the dam-break-elastic-wall lists at dx = 5 mm); inside a
     traced step it is inlined."""
-    pp = cells.build(x, cfg.grid, cfg.radius, cfg.capacity, cfg.cell_capacity)
-    pf = cells.build_cross(x, facet_x, cfg.grid, cfg.radius, cfg.facet_capacity, cfg.facet_cell_capacity)
+    pp = cells.build(x, cfg.grid, cfg.radius, cfg.capacity, cfg.cell_capacity, valid)
+    pf = cells.build_cross(x, facet_x, cfg.grid, cfg.radius, cfg.facet_capacity, cfg.facet_cell_capacity, valid)
     slots, rows = compact_rows(pf.neighbours.idx, pf.neighbours.mask, cfg.row_capacity)
     bad = pp.overflow | pf.overflow | (rows > cfg.row_capacity)
     return NeighbourLists(

@@ -16,8 +16,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..partition import Decomposition
 from ..reference import martin_moyce
-from .params import Precision, checkpoint_param, devices_param, param
+from .params import Precision, checkpoint_param, decomposition_param, devices_param, param
 from .tank_2d import Fluid2DParams, TankParams, build_flow, fluid_group, n_steps, tank_group, validate_fluid
 
 NAME = "dam-break"
@@ -33,6 +34,7 @@ class DamBreakParams:
     snapshots: int = param(20, "-", "number of particle snapshots written (frames of the GIF)")
     checkpoint_every: int = checkpoint_param()
     devices: int = devices_param()
+    decomposition: Decomposition = decomposition_param()
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
 
 

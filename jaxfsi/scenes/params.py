@@ -13,6 +13,8 @@ import types
 import typing
 from typing import Any
 
+from ..partition import Decomposition
+
 
 def param(default, unit: str = "-", doc: str = "", choices: tuple | None = None, **kw):
     """A dataclass field with a unit and a one-line description; ``choices`` restricts an
@@ -41,6 +43,15 @@ def devices_param():
         1,
         "-",
         "devices the particle axis is split over (0: all visible accelerators for runs of >= 500k particles, else one)",
+    )
+
+
+def decomposition_param():
+    """The ``decomposition`` field of a fluid-only 2-D scene (:class:`jaxfsi.partition.Decomposition`)."""
+    return param(
+        Decomposition.SLABS,
+        "-",
+        "how a run of several devices is split: slabs (halo exchange) or partitioner (XLA's)",
     )
 
 

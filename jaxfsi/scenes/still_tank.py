@@ -14,7 +14,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .params import Precision, checkpoint_param, devices_param, param
+from ..partition import Decomposition
+from .params import Precision, checkpoint_param, decomposition_param, devices_param, param
 from .tank_2d import (
     Fluid2DParams,
     TankParams,
@@ -44,6 +45,7 @@ class StillTankParams:
     snapshots: int = param(10, "-", "number of particle snapshots written")
     checkpoint_every: int = checkpoint_param()
     devices: int = devices_param()
+    decomposition: Decomposition = decomposition_param()
     precision: Precision = param(Precision.FLOAT32, "-", "floating-point precision of the run")
 
 

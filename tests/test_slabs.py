@@ -1,0 +1,191 @@
+"""One run in slabs over devices (jaxfsi/fluid/slabs.py, jaxfsi/simulate_slabs.py): on four
+forced host devices the dam break split into slabs with halo exchange equals the
+one-device run; a halo narrower than two supports does not; a resumed slab run equals the
+uninterrupted one; buffers too small at the start are grown. Bad layouts are a ValueError
+before anything is compiled."""
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from jaxfsi.fluid import slabs
+from jaxfsi.partition import Decomposition
+from jaxfsi.scenes import dam_break as db
+from jaxfsi.simulate import simulate_flow
+
+#: slabs against one device (float32), relative to each field's largest value
+TOL = 1e-5
+
+CHILD = textwrap.dedent(
+    """
+    import dataclasses, json, os, shutil, sys, tempfile
+    os.environ["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    import h5py
+    import numpy as np
+    from jaxfsi.fluid import slabs
+    from jaxfsi.partition import Decomposition
+    from jaxfsi.runner import resume_scene, run_scene
+    from jaxfsi.scenes import dam_break as db
+    from jaxfsi.scenes.registry import get
+    from jaxfsi.simulate import simulate_flow
+
+    SLABS = Decomposition.SLABS
+    p = db.DamBreakParams(t_end=0.03, snapshots=0)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.005))
+    model, cfg, f0 = db.build(p)
+    steps, monitor = db.steps(p, model), get("dam-break").monitor(p)  # run_scene's monitor
+    kw = dict(monitor=monitor, progress=False)
+    one = simulate_flow(model, cfg, f0, steps, **kw)
+
+    def rel(a, b):
+        return float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(np.asarray(a))))
+
+    def compare(out):
+        state = getattr(out, "state", out)
+        return {k: rel(getattr(one.state.fluid, k), getattr(state.fluid, k)) for k in ("x", "v", "mass", "omega")}
+
+    four = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
+    plan = slabs.plan(cfg, np.asarray(f0.x), 4)
+    real_plan = slabs.plan
+
+    # the same buffers with a halo of one support: the same compiled programs
+    slabs.plan = lambda *a, **k: dataclasses.replace(plan, halo=np.float64(cfg.support + cfg.skin))
+    narrow = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
+    # buffers too small for the start: grown before the first chunk
+    slabs.plan = lambda *a, **k: dataclasses.replace(plan, capacity=128, halo_capacity=8)
+    small = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
+    slabs.plan = real_plan
+    # a chunk re-run after an overflow: regrouped from the chunk's start with stale lists
+    from jaxfsi.simulate_slabs import SlabFlowProgram
+    prog = SlabFlowProgram(model, cfg, f0, monitor, 100.0, 4)
+    s, _ = prog.start()
+    s, _ = prog.chunk(s, 100, 256)
+    s = prog.regrow(s, prog.lists(s))
+    s, _ = prog.chunk(s, steps - 100, 256)
+    regrown = prog.exported(s)
+
+    tmp = tempfile.mkdtemp()
+    opts = dict(progress=False, plots=False)
+    whole = run_scene("dam-break", dataclasses.replace(p, devices=4), f"{tmp}/a", **opts)
+    run_scene("dam-break", dataclasses.replace(p, devices=4, t_end=0.015), f"{tmp}/b", **opts)
+    resumed = resume_scene("dam-break", f"{tmp}/b", ["t_end=0.03"], **opts)
+
+    def final(path):
+        with h5py.File(path) as f:
+            slots = [k for k in f["checkpoint"] if k.isdigit()]
+            last = f["checkpoint"][max(slots, key=lambda k: int(f["checkpoint"][k]["n"][()]))]
+            out = {k: last[k][()] for k in ("fluid.x", "fluid.v", "fluid.mass", "fluid.omega", "lists.x_ref", "n")}
+            for g in ("series", "energy", "momentum"):
+                out.update({f"{g}/{k}": f[g][k][()] for k in f[g]})
+            return out
+
+    a, b = final(f"{tmp}/a/run.h5"), final(f"{tmp}/b/run.h5")
+    print("RESULT " + json.dumps({
+        "dtype": str(f0.x.dtype),
+        "steps": steps,
+        "moved": float(np.max(np.abs(np.asarray(one.state.fluid.v)))),
+        "builds": [one.builds, four.builds],
+        "diff": compare(four),
+        "records": {k: rel(one.records[k], four.records[k]) for k in ("kinetic", "internal", "potential", "max_speed")},
+        "narrow": compare(narrow),
+        "small": compare(small),
+        "small_reallocations": small.reallocations,
+        "regrown": compare(regrown),
+        "regrown_t": [prog.time(s), float(one.state.t)],
+        "small_capacity": [plan.capacity, plan.halo_capacity],
+        "resume_differs": sorted(k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)),
+        "resume_steps": int(a["n"]),
+        "summary_devices": whole["devices"],
+        "summary_compiles": whole["backend_compiles"],
+        "resumed_steps": resumed["steps"],
+    }))
+    shutil.rmtree(tmp)
+    """
+)
+
+
+@pytest.fixture(scope="module")
+def four_devices():
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
+    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env, timeout=600)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert out.returncode == 0 and line, out.stderr[-3000:]
+    return json.loads(line[0][7:])
+
+
+def test_dam_break_in_four_slabs_equals_one_device(four_devices):
+    """The dam break at dx = 5 mm (1,682 particles, float32), 30 ms (214 steps, 9 list builds
+    with regrouping): every field of the final state within 1e-5 relative of the one-device
+    run (measured: bitwise the same), the records' energies within 1e-5 (sums in another
+    order: measured 1e-7 .. 3e-7), the same list builds."""
+    r = four_devices
+    assert r["dtype"] == "float32" and r["steps"] > 200 and r["moved"] > 0.2
+    assert max(r["diff"].values()) <= TOL, r["diff"]
+    assert max(r["records"].values()) <= TOL, r["records"]
+    assert r["builds"][0] == r["builds"][1] > 3
+
+
+def test_a_halo_of_one_support_is_not_enough(four_devices):
+    """The halo's width is what makes the split run exact: with one kernel support (plus the
+    skin) instead of two, the owned particles miss neighbours of their neighbours and the
+    state departs from the one-device run (measured: 1.7e-3 relative in v, 1.8e-4 in the
+    volumes, over the same 214 steps)."""
+    assert four_devices["narrow"]["v"] > 1e-4, four_devices["narrow"]
+
+
+def test_buffers_too_small_at_the_start_are_grown(four_devices):
+    """Slab buffers of 128 entries and halo exchanges of 8 (the start needs more): grown
+    before the first chunk, and the run is the one-device run."""
+    r = four_devices
+    assert r["small_reallocations"] >= 1
+    assert max(r["small"].values()) <= TOL, r["small"]
+
+
+def test_a_chunk_run_again_after_an_overflow_goes_on(four_devices):
+    """The re-run of a chunk whose buffers overflowed (regrouped from the chunk's start, its
+    lists stale: the first step builds them), here after 100 of the 214 steps: the final
+    state within 1e-5 of the one-device run, whose lists were not rebuilt there (the extra
+    build changes which pairs beyond 2h are listed, not the physics)."""
+    r = four_devices
+    assert max(r["regrown"].values()) <= TOL, r["regrown"]
+    assert r["regrown_t"][0] == pytest.approx(r["regrown_t"][1], rel=1e-6)
+
+
+def test_a_resumed_slab_run_equals_the_uninterrupted_one(four_devices):
+    """run_scene with devices = 4 (slabs, the default decomposition) to 15 ms, resumed to
+    30 ms: the last checkpoint's state and the positions of the last list build, and every
+    series, bitwise those of the uninterrupted run; run_scene compiled nothing after
+    simulate_flow compiled the same programs."""
+    r = four_devices
+    assert r["resume_differs"] == [], r["resume_differs"]
+    assert r["resume_steps"] == r["steps"] and r["summary_devices"] == 4
+    assert r["summary_compiles"] == 0
+
+
+def test_slab_layouts_checked_before_compiling():
+    """Inner slabs narrower than the halo (dx = 2 cm: a 14.6 cm column in four slabs, a
+    halo of 2 x 6 cm + skin), one device, more devices than particles, and walls with
+    pressure facets are each a ValueError naming the problem."""
+    p = db.DamBreakParams(t_end=0.02, snapshots=0)
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.02))
+    model, cfg, f0 = db.build(p)
+    x0 = np.asarray(f0.x)
+    with pytest.raises(ValueError, match="as wide as the halo"):
+        slabs.plan(cfg, x0, 4)
+    with pytest.raises(ValueError, match="devices must be an integer >= 2"):
+        slabs.plan(cfg, x0, 1)
+    with pytest.raises(ValueError, match="cannot be split"):
+        slabs.plan(cfg, x0[:3], 4)
+    walls = dataclasses.replace(model.walls, pressure_n=np.zeros((1, 2)), pressure_s=np.ones(1), pressure_p=np.zeros(1))
+    with pytest.raises(ValueError, match="pressure facets"):
+        simulate_flow(dataclasses.replace(model, walls=walls), cfg, f0, 3, devices=2, decomposition=Decomposition.SLABS)
+    # two slabs have no inner slab: planned whatever their width
+    two = slabs.plan(cfg, x0, 2)
+    assert two.devices == 2 and two.capacity % cfg.pad_multiple == 0
+    assert float(two.halo) == pytest.approx(slabs.HALO_SUPPORTS * cfg.support + cfg.skin)
