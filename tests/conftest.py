@@ -40,7 +40,7 @@ GROUP_SECONDS = {
     "test_dam_break_elastic_wall.py": 53,
     "test_solid_2d.py": 41,
     "test_benchmarks_smoke.py[fluid_2d.py]": 31,
-    "test_partition.py": 95,  # with the partition benchmark's smoke run and test_slabs.py (JOINED)
+    "test_partition.py": 130,  # with the partition benchmark's smoke run and test_slabs.py (JOINED)
     "test_wall_cavity.py": 32,
     "test_still_water.py": 25,
     "test_benchmarks_smoke.py[gradients.py]": 24,

@@ -45,7 +45,23 @@ CHILD = textwrap.dedent(
     summary = run_scene("dam-break", p4, None, progress=False, plots=False)
     width = four.state.lists.pairs.idx.shape[1]
     placed = partition.place(four.state, partition.particle_mesh(4), f0.x.shape[0], width)
+    # a coupled scene: the elastic wall (its default scheme), the solid replicated
+    from jaxfsi.scenes import dam_break_elastic_wall as dbw
+    from jaxfsi.simulate import simulate
+    pw = dbw.DamBreakElasticWallParams(t_end=0.01, snapshots=0)
+    pw = dataclasses.replace(pw, fluid=dataclasses.replace(pw.fluid, dx=0.005))
+    wmodel, scheme, wf0, ws0 = dbw.build(pw)
+    wsteps = dbw.steps(pw, scheme)
+    w1 = simulate(wmodel, scheme, wf0, ws0, wsteps, progress=False, devices=1).state
+    w4 = simulate(wmodel, scheme, wf0, ws0, wsteps, progress=False, devices=4).state
+    pairs = [(w1.fluid.x, w4.fluid.x), (w1.fluid.v, w4.fluid.v), (w1.fluid.mass, w4.fluid.mass)]
+    pairs.append((w1.solid.u, w4.solid.u))
+    wall = [float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(np.asarray(a)))) for a, b in pairs]
     print("RESULT " + json.dumps({
+        "wall": dict(zip(["x", "v", "mass", "u"], wall)),
+        "wall_steps": wsteps,
+        "wall_moved": float(np.max(np.abs(np.asarray(w1.solid.u)))),
+        "wall_dtype": str(wf0.x.dtype),
         "diff": diff,
         "steps": steps,
         "dtype": str(f0.x.dtype),
@@ -78,6 +94,16 @@ def test_dam_break_on_four_devices_equals_one(four_devices):
     assert max(r["diff"].values()) <= TOL, r["diff"]
     assert r["ran_on"] == 4 and "spec=P(None, 'particles')" in r["lists"]
     assert r["summary_devices"] == 4 and r["summary_compiles"] == 0
+
+
+def test_a_coupled_scene_on_four_devices_equals_one(four_devices):
+    """The dam break on the elastic wall (dx = 5 mm, float32, its default scheme), 10 ms, on
+    four devices by the partitioner (the solid replicated): the fluid's positions,
+    velocities and masses and the wall's displacements within 1e-5 relative of the
+    one-device run (measured: 0, 72 steps), the wall having moved (0.14 mm)."""
+    r = four_devices
+    assert r["wall_dtype"] == "float32" and r["wall_steps"] > 10 and r["wall_moved"] > 1e-5
+    assert max(r["wall"].values()) <= TOL, r["wall"]
 
 
 def test_device_counts_checked_before_compiling():

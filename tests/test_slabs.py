@@ -140,10 +140,11 @@ def test_a_halo_of_one_support_is_not_enough(four_devices):
 
 
 def test_buffers_too_small_at_the_start_are_grown(four_devices):
-    """Slab buffers of 128 entries and halo exchanges of 8 (the start needs more): grown
-    before the first chunk, and the run is the one-device run."""
+    """Slab buffers of 128 entries and halo exchanges of 8 (the start needs 1,160 and 406):
+    grown once before the first chunk (the needs are counted on the whole fluid, not on the
+    cut buffers), and the run is the one-device run."""
     r = four_devices
-    assert r["small_reallocations"] >= 1
+    assert r["small_reallocations"] == 1
     assert max(r["small"].values()) <= TOL, r["small"]
 
 

@@ -42,6 +42,7 @@ mesh); the step functions below see one device's part without it.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import equinox as eqx
@@ -178,11 +179,19 @@ def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: Fl
     la = jnp.take(xa, idx, mode="fill", fill_value=0)
     owned = valid & (la >= lo) & (la < hi)
     c, hc = scfg.capacity, scfg.halo_capacity
-    s_left, n0 = _flat(owned & (la < lo + w) & (d > 0), hc, c)
-    s_right, n1 = _flat(owned & (la >= hi - w) & (d < d_count - 1), hc, c)
-    r_left, n2 = _flat(valid & (la < lo), hc, c)
-    r_right, n3 = _flat(valid & (la >= hi), hc, c)
-    need_halo = jnp.maximum(jnp.maximum(n0, n1), jnp.maximum(n2, n3))
+    s_left = _flat(owned & (la < lo + w) & (d > 0), hc, c)[0]
+    s_right = _flat(owned & (la >= hi - w) & (d < d_count - 1), hc, c)[0]
+    r_left = _flat(valid & (la < lo), hc, c)[0]
+    r_right = _flat(valid & (la >= hi), hc, c)[0]
+    # the exchanges' sizes counted on the whole fluid (a buffer too small cuts its own count)
+    mine = (xa >= lo) & (xa < hi)
+    counts = [
+        jnp.sum(mine & (xa < lo + w) & (d > 0)),
+        jnp.sum(mine & (xa >= hi - w) & (d < d_count - 1)),
+        jnp.sum((xa >= lo - w) & (xa < lo)),
+        jnp.sum((xa >= hi) & (xa < hi + w)),
+    ]
+    need_halo = functools.reduce(jnp.maximum, counts).astype(jnp.int32)
     x_at = jnp.take(at, idx, axis=0, mode="fill", fill_value=0)
     if lists is None:
         lists = verlet.stale(cfg, x_at, walls.rigid.x)
