@@ -137,6 +137,11 @@ class SlabFlowProgram(FlowProgram):
         return state  # inside the chunk (_cleared)
 
     def grow(self, status: SlabLists):
+        if bool(status.slab.thin):  # no buffer size cures it (the host loop would start again forever)
+            raise ValueError(
+                f"devices={self.scfg.devices}: an inner slab is narrower than the halo ({float(self.scfg.halo):.4g} m "
+                f"= {slabs.HALO_SUPPORTS} x 2h + skin); use fewer devices, a finer lattice or the partitioner"
+            )
         if bool(status.lists.overflow):
             self.cfg = self.cfg.grown(status.lists)
         if bool(status.slab.overflow):

@@ -69,6 +69,16 @@ CHILD = textwrap.dedent(
     s = prog.regrow(s, prog.lists(s))
     s, _ = prog.chunk(s, steps - 100, 256)
     regrown = prog.exported(s)
+    # an inner slab that became narrower than the halo: no buffer size cures it
+    status = prog.lists(s)
+    thin = dataclasses.replace(status, slab=dataclasses.replace(status.slab, thin=np.True_, overflow=np.True_))
+    errors = []
+    for call in (lambda: prog.grow(thin), lambda: prog.regrow(s, thin)):
+        try:
+            call()
+            errors.append(None)
+        except Exception as e:
+            errors.append(f"{type(e).__name__}: {e}")
 
     tmp = tempfile.mkdtemp()
     opts = dict(progress=False, plots=False)
@@ -98,6 +108,7 @@ CHILD = textwrap.dedent(
         "small_reallocations": small.reallocations,
         "regrown": compare(regrown),
         "regrown_t": [prog.time(s), float(one.state.t)],
+        "thin_errors": errors,
         "small_capacity": [plan.capacity, plan.halo_capacity],
         "resume_differs": sorted(k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)),
         "resume_steps": int(a["n"]),
@@ -156,6 +167,17 @@ def test_a_chunk_run_again_after_an_overflow_goes_on(four_devices):
     r = four_devices
     assert max(r["regrown"].values()) <= TOL, r["regrown"]
     assert r["regrown_t"][0] == pytest.approx(r["regrown_t"][1], rel=1e-6)
+
+
+def test_a_slab_grown_thinner_than_the_halo_stops_the_run(four_devices):
+    """A regroup whose inner slab is narrower than the halo (its halo would reach two slabs
+    away) stops the run: a SimulationError naming the subdomain and the device count from
+    the re-run, a ValueError from the start's growing (which would otherwise start again
+    forever)."""
+    grow, regrow = four_devices["thin_errors"]
+    assert grow is not None and grow.startswith("ValueError") and "narrower than the halo" in grow
+    assert regrow is not None and regrow.startswith("SimulationError") and "devices=4" in regrow
+    assert "in the fluid" in regrow
 
 
 def test_a_resumed_slab_run_equals_the_uninterrupted_one(four_devices):
