@@ -103,6 +103,7 @@ CHILD = textwrap.dedent(
         "builds": [one.builds, four.builds],
         "diff": compare(four),
         "records": {k: rel(one.records[k], four.records[k]) for k in ("kinetic", "internal", "potential", "max_speed")},
+        "monitors": {k: rel(one.records[k], four.records[k]) for k in ("front_position", "water_height_at_wall")},
         "narrow": compare(narrow),
         "small": compare(small),
         "small_reallocations": small.reallocations,
@@ -134,11 +135,13 @@ def test_dam_break_in_four_slabs_equals_one_device(four_devices):
     """The dam break at dx = 5 mm (1,682 particles, float32), 30 ms (214 steps, 9 list builds
     with regrouping): every field of the final state within 1e-5 relative of the one-device
     run (measured: bitwise the same), the records' energies within 1e-5 (sums in another
-    order: measured 1e-7 .. 3e-7), the same list builds."""
+    order: measured 1e-7 .. 3e-7), the scene's monitors (maxima over each device's own
+    particles, then over the devices: no gathered fluid) exactly, the same list builds."""
     r = four_devices
     assert r["dtype"] == "float32" and r["steps"] > 200 and r["moved"] > 0.2
     assert max(r["diff"].values()) <= TOL, r["diff"]
     assert max(r["records"].values()) <= TOL, r["records"]
+    assert max(r["monitors"].values()) == 0.0, r["monitors"]  # maxima over the devices: exact
     assert r["builds"][0] == r["builds"][1] > 3
 
 
@@ -212,3 +215,29 @@ def test_slab_layouts_checked_before_compiling():
     two = slabs.plan(cfg, x0, 2)
     assert two.devices == 2 and two.capacity % cfg.pad_multiple == 0
     assert float(two.halo) == pytest.approx(slabs.HALO_SUPPORTS * cfg.support + cfg.skin)
+
+
+@pytest.mark.parametrize("scene", ["dam-break", "still-tank"])
+def test_the_scene_monitors_combine_over_any_split(scene):
+    """The scenes' monitors are reductions (jaxfsi.fluid.flow.ReducedMonitor): their parts
+    over two disjoint sets of particles, combined (largest of the maxima, sum of the sums),
+    give the monitor of the whole fluid (float64, within 1e-12; the maxima exactly), as
+    the slab run combines them over its devices."""
+    from jaxfsi.scenes import still_tank as st
+    from jaxfsi.scenes.registry import get
+
+    mod = db if scene == "dam-break" else st
+    p = mod.DamBreakParams() if scene == "dam-break" else mod.StillTankParams()
+    p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.02), precision=db.Precision.FLOAT64)
+    model, _, f0 = mod.build(p)
+    monitor = get(scene).monitor(p)
+    whole = monitor(model, f0)
+    split = np.random.default_rng(0).uniform(size=f0.x.shape[0]) < 0.4
+    a = monitor.parts(model, f0, split)
+    b = monitor.parts(model, f0, ~split)
+    assert {op for op, _ in a.values()} <= {"max", "sum"}
+    parts = {k: (np.maximum if op == "max" else np.add)(float(v), float(b[k][1])) for k, (op, v) in a.items()}
+    combined = monitor.combine(parts)
+    assert set(combined) == set(whole)
+    for k in whole:
+        np.testing.assert_allclose(float(combined[k]), float(whole[k]), rtol=1e-12)

@@ -50,6 +50,29 @@ class FlowRecord(eqx.Module):
     monitors: dict  # scene series, name -> scalar
 
 
+class ReducedMonitor(eqx.Module):
+    """A scene monitor made of reductions over the particles (largest values and sums), so
+    that a run split over devices (:mod:`jaxfsi.fluid.slabs`) evaluates it on each device's
+    own particles and combines the parts (``lax.pmax``, ``lax.psum``) instead of gathering
+    the whole fluid every step.
+
+    A subclass defines :meth:`parts` and :meth:`combine`; calling it on a whole fluid is
+    ``combine`` of the parts over every particle (a one-device run)."""
+
+    def parts(self, model: FlowModel, fluid: FluidState, mask: Array) -> dict[str, tuple[str, Array]]:
+        """``{part: (op, value)}`` over the particles that ``mask`` (N,) selects, ``op``
+        ``"max"`` or ``"sum"`` (a part over no particle: the reduction's neutral value)."""
+        raise NotImplementedError
+
+    def combine(self, parts: dict[str, Array]) -> dict[str, Array]:
+        """The monitored series ``{name: scalar}`` from the parts reduced over all particles."""
+        raise NotImplementedError
+
+    def __call__(self, model: FlowModel, fluid: FluidState) -> dict[str, Array]:
+        mask = jnp.ones(fluid.x.shape[0], bool)
+        return self.combine({k: v for k, (_, v) in self.parts(model, fluid, mask).items()})
+
+
 def record(model: FlowModel, s: FlowState, monitor: Callable | None = None) -> FlowRecord:
     """The record of a state; ``monitor(model, fluid) -> {name: scalar}`` adds scene series."""
     kin, internal = fr.energy(model.fluid, s.fluid)

@@ -22,7 +22,8 @@ The lists are built on every device from its own buffer (``valid``: the empty en
 nothing) at the steps the single-device run rebuilds them: the decision takes the largest
 displacement and speed over all devices (``lax.pmax``), so it is the same decision. At a
 build the owned particles of all devices are gathered (``lax.all_gather``, N entries: the
-only communication of the whole state, once per list build), the slab edges are put at the
+only communication of the whole state, once per list build; the records and the scenes'
+monitors, :class:`~jaxfsi.fluid.flow.ReducedMonitor`, are reduced per device), the slab edges are put at the
 quantiles of the positions (equal particle counts: the load follows the flow), and every
 device takes its new owned particles and halo from that gathered state. Because the buffers
 are sorted by global index and the cell lists order candidates by cell and index, every
@@ -300,8 +301,10 @@ def _rk2(model: SPHALE, walls: FluidWalls, scfg: SlabConfig, s: SlabState, dt) -
 
 def record(model, s: SlabState, n: int, monitor=None):
     """The :class:`~jaxfsi.fluid.flow.FlowRecord` of the whole fluid: sums over the owned
-    entries of all devices (``lax.psum``); a scene ``monitor`` sees the gathered fluid."""
-    from .flow import FlowRecord
+    entries of all devices (``lax.psum``). A :class:`~jaxfsi.fluid.flow.ReducedMonitor`
+    (the scenes' monitors) is reduced the same way; any other ``monitor`` sees the whole
+    fluid, gathered every step (``N`` entries per device per step)."""
+    from .flow import FlowRecord, ReducedMonitor
 
     f, own = s.fluid, s.owned
     d = f.x.shape[1]
@@ -313,7 +316,14 @@ def record(model, s: SlabState, n: int, monitor=None):
     mom = jnp.stack([jnp.sum(m * f.v[:, a]) for a in range(d)])
     kin, internal, pot, mom = lax.psum((kin, internal, pot, mom), AXIS)
     speed = jnp.sqrt(lax.pmax(jnp.max(jnp.where(own, v2, 0.0)), AXIS))
-    mons = {} if monitor is None else monitor(model, _gathered(s, n))
+    if monitor is None:
+        mons = {}
+    elif isinstance(monitor, ReducedMonitor):  # each device's own particles, then combined
+        reduce = {"max": lax.pmax, "sum": lax.psum}
+        parts = monitor.parts(model, f, own)
+        mons = monitor.combine({k: reduce[op](v, AXIS) for k, (op, v) in parts.items()})
+    else:  # any other monitor sees the whole fluid, gathered every step
+        mons = monitor(model, _gathered(s, n))
     return FlowRecord(
         t=s.t, kinetic=kin, internal=internal, potential=pot, momentum=mom, max_speed=speed, monitors=mons
     )

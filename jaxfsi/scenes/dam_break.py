@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..fluid.flow import ReducedMonitor
 from ..partition import Decomposition
 from ..reference import martin_moyce
 from .params import Precision, checkpoint_param, decomposition_param, devices_param, param
@@ -65,18 +65,26 @@ def steps(p: DamBreakParams, model) -> int:
     return n_steps(p.t_end, float(model.dt))
 
 
-class FrontMonitor(eqx.Module):
+class FrontMonitor(ReducedMonitor):
     """The surge front (the largest ``x`` within ``2 dx`` of the bed) and the water height at
     the left wall, m. ``dx`` (m) is a traced leaf: another spacing does not recompile."""
 
     dx: float | jax.Array
 
-    def __call__(self, model, fluid):
+    def parts(self, model, fluid, mask):
         dx = self.dx
-        near_bed = fluid.x[:, 1] < 2.0 * dx
-        front = jnp.max(jnp.where(near_bed, fluid.x[:, 0], 0.0)) + 0.5 * dx
-        at_wall = jnp.max(jnp.where(fluid.x[:, 0] < 2.0 * dx, fluid.x[:, 1], 0.0)) + 0.5 * dx
-        return {"front_position": front, "water_height_at_wall": at_wall}
+        near_bed = mask & (fluid.x[:, 1] < 2.0 * dx)
+        near_wall = mask & (fluid.x[:, 0] < 2.0 * dx)
+        return {
+            "front": ("max", jnp.max(jnp.where(near_bed, fluid.x[:, 0], 0.0))),
+            "at_wall": ("max", jnp.max(jnp.where(near_wall, fluid.x[:, 1], 0.0))),
+        }
+
+    def combine(self, parts):
+        return {
+            "front_position": parts["front"] + 0.5 * self.dx,
+            "water_height_at_wall": parts["at_wall"] + 0.5 * self.dx,
+        }
 
 
 def monitor_fn(p: DamBreakParams) -> FrontMonitor:

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..fluid.flow import ReducedMonitor
 from ..partition import Decomposition
 from .params import Precision, checkpoint_param, decomposition_param, devices_param, param
 from .tank_2d import (
@@ -65,20 +65,26 @@ def steps(p: StillTankParams, model) -> int:
     return n_steps(p.t_end, float(model.dt))
 
 
-class BottomMonitor(eqx.Module):
+class BottomMonitor(ReducedMonitor):
     """The mean pressure of the bottom row (Pa, particles within ``dx`` of the bed) and the
     surface height (m). ``dx`` (m) is a traced leaf: another spacing does not recompile."""
 
     dx: float | jax.Array
 
-    def __call__(self, model, fluid):
-        dx = self.dx
+    def parts(self, model, fluid, mask):
         y = fluid.x[:, 1]
-        bottom = y < dx
+        bottom = mask & (y < self.dx)
         pr = model.fluid.eos.pressure(fluid.rho)
         return {
-            "bottom_pressure": jnp.sum(jnp.where(bottom, pr, 0.0)) / jnp.maximum(jnp.sum(bottom), 1),
-            "surface_height": jnp.max(y) + 0.5 * dx,
+            "bottom_sum": ("sum", jnp.sum(jnp.where(bottom, pr, 0.0))),
+            "bottom_count": ("sum", jnp.sum(bottom)),
+            "top": ("max", jnp.max(jnp.where(mask, y, -jnp.inf))),
+        }
+
+    def combine(self, parts):
+        return {
+            "bottom_pressure": parts["bottom_sum"] / jnp.maximum(parts["bottom_count"], 1),
+            "surface_height": parts["top"] + 0.5 * self.dx,
         }
 
 
