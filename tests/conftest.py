@@ -113,6 +113,20 @@ def small_params():
     )
 
 
+def run_on_forced_devices(code: str, devices: int = 4, timeout: float = 600) -> dict:
+    """Run ``code`` in a child process that sees ``devices`` forced host devices and return the
+    JSON of its ``RESULT {...}`` line (the child sets XLA_FLAGS before importing jax too)."""
+    import json
+    import subprocess
+    import sys
+
+    env = {**os.environ, "XLA_FLAGS": f"--xla_force_host_platform_device_count={devices}"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=timeout)
+    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
+    assert out.returncode == 0 and line, out.stderr[-3000:]
+    return json.loads(line[0][7:])
+
+
 def run_records(params, steps=None):
     """Build and run a shock-1d configuration; returns (records, model, scheme)."""
     from jaxfsi.scenes import shock_1d as sc

@@ -2,13 +2,10 @@
 break's particle axis is split over the mesh and the run equals the one-device run; a bad
 device count is a ValueError before anything is compiled."""
 
-import json
-import os
-import subprocess
-import sys
 import textwrap
 
 import pytest
+from conftest import run_on_forced_devices
 
 from jaxfsi import partition
 from jaxfsi.scenes import dam_break_elastic_wall as dbw
@@ -77,11 +74,7 @@ CHILD = textwrap.dedent(
 
 @pytest.fixture(scope="module")
 def four_devices():
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
-    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env, timeout=600)
-    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert out.returncode == 0 and line, out.stderr[-3000:]
-    return json.loads(line[0][7:])
+    return run_on_forced_devices(CHILD, 4)
 
 
 def test_dam_break_on_four_devices_equals_one(four_devices):

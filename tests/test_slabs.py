@@ -5,14 +5,11 @@ uninterrupted one; buffers too small at the start are grown. Bad layouts are a V
 before anything is compiled."""
 
 import dataclasses
-import json
-import os
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
 import pytest
+from conftest import run_on_forced_devices
 
 from jaxfsi.fluid import slabs
 from jaxfsi.partition import Decomposition
@@ -124,11 +121,7 @@ CHILD = textwrap.dedent(
 
 @pytest.fixture(scope="module")
 def four_devices():
-    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=4"}
-    out = subprocess.run([sys.executable, "-c", CHILD], capture_output=True, text=True, env=env, timeout=600)
-    line = [ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")]
-    assert out.returncode == 0 and line, out.stderr[-3000:]
-    return json.loads(line[0][7:])
+    return run_on_forced_devices(CHILD, 4)
 
 
 def test_dam_break_in_four_slabs_equals_one_device(four_devices):
