@@ -397,7 +397,9 @@ def simulate_flow(
     :class:`SimulationError` naming the step. ``restart``, ``checkpoint``, ``checkpoint_every``:
     as for :func:`simulate`. ``devices``: the run split over the first that many devices,
     by ``decomposition`` (:class:`jaxfsi.partition.Decomposition`): XLA's partitioner
-    (:mod:`jaxfsi.partition`) or slabs with halo exchange (:mod:`jaxfsi.fluid.slabs`).
+    (:mod:`jaxfsi.partition`) or slabs with halo exchange (:mod:`jaxfsi.fluid.slabs`; the
+    returned state is then the whole fluid gathered on the host, NumPy arrays, its lists
+    zeros but for ``x_ref``).
     """
     decomposition = partition.Decomposition(decomposition)
     if devices > 1 and decomposition is partition.Decomposition.SLABS:
