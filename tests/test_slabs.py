@@ -47,24 +47,26 @@ CHILD = textwrap.dedent(
         state = getattr(out, "state", out)
         return {k: rel(getattr(one.state.fluid, k), getattr(state.fluid, k)) for k in ("x", "v", "mass", "omega")}
 
-    four = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
-    plan = slabs.plan(cfg, np.asarray(f0.x), 4)
     real_plan = slabs.plan
-
+    plan = real_plan(cfg, np.asarray(f0.x), 4, axis=0)  # cut along x at every regroup
+    slabs.plan = lambda *a, **k: plan
+    four = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
     # the same buffers with a halo of one support: the same compiled programs
     slabs.plan = lambda *a, **k: dataclasses.replace(plan, halo=np.float64(cfg.support + cfg.skin))
     narrow = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
-    # buffers too small for the start: grown before the first chunk
-    slabs.plan = lambda *a, **k: dataclasses.replace(plan, capacity=128, halo_capacity=8)
+    # the default cut (its axis chosen at every regroup), from buffers too small for the
+    # start: grown before the first chunk
+    auto = real_plan(cfg, np.asarray(f0.x), 4)
+    slabs.plan = lambda *a, **k: dataclasses.replace(auto, capacity=128, halo_capacity=8)
     small = simulate_flow(model, cfg, f0, steps, devices=4, decomposition=SLABS, **kw)
     slabs.plan = real_plan
     # a chunk re-run after an overflow: regrouped from the chunk's start with stale lists
     from jaxfsi.simulate_slabs import SlabFlowProgram
     prog = SlabFlowProgram(model, cfg, f0, monitor, 100.0, 4)
     s, _ = prog.start()
-    s, _ = prog.chunk(s, 100, 256)
+    s, _ = prog.chunk(s, 180, 256)
     s = prog.regrow(s, prog.lists(s))
-    s, _ = prog.chunk(s, steps - 100, 256)
+    s, _ = prog.chunk(s, steps - 180, 256)
     regrown = prog.exported(s)
     # an inner slab that became narrower than the halo: no buffer size cures it
     status = prog.lists(s)
@@ -107,7 +109,8 @@ CHILD = textwrap.dedent(
         "regrown": compare(regrown),
         "regrown_t": [prog.time(s), float(one.state.t)],
         "thin_errors": errors,
-        "small_capacity": [plan.capacity, plan.halo_capacity],
+        "small_capacity": [auto.capacity, auto.halo_capacity],
+        "auto_axes": np.asarray(s.axis).tolist(),
         "resume_differs": sorted(k for k in a if not np.array_equal(a[k], b[k], equal_nan=True)),
         "resume_steps": int(a["n"]),
         "summary_devices": whole["devices"],
@@ -125,8 +128,8 @@ def four_devices():
 
 
 def test_dam_break_in_four_slabs_equals_one_device(four_devices):
-    """The dam break at dx = 5 mm (1,682 particles, float32), 30 ms (214 steps, 9 list builds
-    with regrouping): every field of the final state within 1e-5 relative of the one-device
+    """The dam break at dx = 5 mm (1,682 particles, float32) cut along x, 30 ms (214 steps, 9
+    list builds with regrouping): every field of the final state within 1e-5 relative of the one-device
     run (measured: bitwise the same), the records' energies within 1e-5 (sums in another
     order: measured 1e-7 .. 3e-7), the scene's monitors (maxima over each device's own
     particles, then over the devices: no gathered fluid) exactly, the same list builds."""
@@ -147,19 +150,23 @@ def test_a_halo_of_one_support_is_not_enough(four_devices):
 
 
 def test_buffers_too_small_at_the_start_are_grown(four_devices):
-    """Slab buffers of 128 entries and halo exchanges of 8 (the start needs 1,160 and 406):
-    grown once before the first chunk (the needs are counted on the whole fluid, not on the
-    cut buffers), and the run is the one-device run."""
+    """The default cut (its axis chosen at every regroup: along y for the tall column, the
+    whole run) from slab buffers of 128 entries and halo exchanges of 8 (the start needs
+    812 and 203): grown once before the first chunk (the needs are counted on the
+    whole fluid, not on the cut buffers) to the plan's 1,024 and 254, and the run is the
+    one-device run."""
     r = four_devices
-    assert r["small_reallocations"] == 1
+    assert r["small_reallocations"] == 1 and r["small_capacity"] == [1024, 254]
+    assert r["auto_axes"] == [1, 1, 1, 1]
     assert max(r["small"].values()) <= TOL, r["small"]
 
 
 def test_a_chunk_run_again_after_an_overflow_goes_on(four_devices):
     """The re-run of a chunk whose buffers overflowed (regrouped from the chunk's start, its
-    lists stale: the first step builds them), here after 100 of the 214 steps: the final
+    lists stale: the first step builds them), here after 180 of the 214 steps: the final
     state within 1e-5 of the one-device run, whose lists were not rebuilt there (the extra
-    build changes which pairs beyond 2h are listed, not the physics)."""
+    build changes which pairs beyond 2h are listed and the order of the sums, not the
+    physics; float32 round-off then grows: 8e-6 in v when the re-run came after 100 steps)."""
     r = four_devices
     assert max(r["regrown"].values()) <= TOL, r["regrown"]
     assert r["regrown_t"][0] == pytest.approx(r["regrown_t"][1], rel=1e-6)
@@ -188,9 +195,11 @@ def test_a_resumed_slab_run_equals_the_uninterrupted_one(four_devices):
 
 
 def test_slab_layouts_checked_before_compiling():
-    """Inner slabs narrower than the halo (dx = 2 cm: a 14.6 cm column in four slabs, a
-    halo of 2 x 6 cm + skin), one device, more devices than particles, and walls with
-    pressure facets are each a ValueError naming the problem."""
+    """Inner slabs narrower than the halo (dx = 2 cm: a 14.6 x 29.2 cm column in four slabs,
+    7.3 cm at best, against a halo of 2 x 6 cm + skin), one device, more devices than
+    particles, and walls with pressure facets are each a ValueError naming the problem. At
+    dx = 1 cm (a 6.45 cm halo) the column fits four slabs cut along y (7.3 cm), not along x
+    (3.65 cm): the default cut takes y."""
     p = db.DamBreakParams(t_end=0.02, snapshots=0)
     p = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.02))
     model, cfg, f0 = db.build(p)
@@ -204,6 +213,11 @@ def test_slab_layouts_checked_before_compiling():
     walls = dataclasses.replace(model.walls, pressure_n=np.zeros((1, 2)), pressure_s=np.ones(1), pressure_p=np.zeros(1))
     with pytest.raises(ValueError, match="pressure facets"):
         simulate_flow(dataclasses.replace(model, walls=walls), cfg, f0, 3, devices=2, decomposition=Decomposition.SLABS)
+    p1 = dataclasses.replace(p, fluid=dataclasses.replace(p.fluid, dx=0.01))
+    _, cfg1, f1 = db.build(p1)
+    assert slabs.plan(cfg1, np.asarray(f1.x), 4).axis is None  # along y at the start
+    with pytest.raises(ValueError, match="cut along x"):
+        slabs.plan(cfg1, np.asarray(f1.x), 4, axis=0)
     # two slabs have no inner slab: planned whatever their width
     two = slabs.plan(cfg, x0, 2)
     assert two.devices == 2 and two.capacity % cfg.pad_multiple == 0

@@ -1,7 +1,8 @@
 """A 2-D fluid run split into slabs over devices: a spatial domain decomposition with halo
 exchange (docs/slabs.md).
 
-Along one axis (``SlabConfig.axis``, x by default) the domain is cut into ``D`` slabs, one
+Along one axis (``SlabConfig.axis``: by default the one whose thinnest slab is widest,
+chosen again at every regroup) the domain is cut into ``D`` slabs, one
 per device of a one-axis mesh (``AXIS``), each holding about ``N / D`` particles. A device
 keeps, in a buffer of ``SlabConfig.capacity`` entries sorted by the particles' global index:
 
@@ -80,14 +81,16 @@ class SlabConfig(eqx.Module):
         halo_capacity: entries of one halo exchange in one direction.
         halo: halo width beyond the slab edge, m (:data:`HALO_SUPPORTS` supports + skin);
             traced (another width compiles nothing).
-        axis: the axis the slabs are cut along (0: x).
+        axis: the axis the slabs are cut along (0: x, 1: y), or ``None``: chosen at every
+            regroup, the axis whose thinnest inner slab is widest (for two slabs, the one
+            along which the particles extend furthest; ties go to x).
     """
 
     devices: int = eqx.field(static=True)
     capacity: int = eqx.field(static=True)
     halo_capacity: int = eqx.field(static=True)
     halo: Array | float
-    axis: int = eqx.field(static=True, default=0)
+    axis: int | None = eqx.field(static=True, default=None)
 
     def __check_init__(self):
         if self.devices < 2:
@@ -127,7 +130,8 @@ class SlabState(eqx.Module):
     owned: Array  # (C,) bool
     send: Array  # (2, H) int32 entries sent to the left / right neighbour at an exchange (C: none)
     recv: Array  # (2, H) int32 entries filled from the left / right neighbour (C: none)
-    bounds: Array  # (2,) the slab [lo, hi) along the axis at the last build, m
+    bounds: Array  # (2,) the slab [lo, hi) along the cut's axis at the last build, m
+    axis: Array  # int32 (): the axis the slabs were cut along at the last build
     lists: verlet.NeighbourLists  # of the C entries
     status: SlabStatus
     t: Array  # s
@@ -161,6 +165,30 @@ def _take(f: FluidState, idx: Array) -> FluidState:
     return FluidState(x=take(f.x), v=take(f.v), omega=take(f.omega), mass=take(f.mass), wall_x=f.wall_x)
 
 
+def _score(xa, edges, devices: int):
+    """How well a cut suits the halo: its thinnest inner slab (D >= 3), or the particles'
+    extent along the axis (two slabs, no inner one). ``xa`` and ``edges``: NumPy or jax."""
+    if devices >= 3:
+        return (edges[2:devices] - edges[1 : devices - 1]).min()
+    return xa.max() - xa.min()
+
+
+def _cut(at: Array, n: int, devices: int, axis: int | None):
+    """The cut of the positions ``at`` (N, d): the coordinate it is along (N,), its edges
+    (D + 1,) and the axis (int32), ``axis`` or (``None``) the best-scoring one."""
+    best = None
+    for a in range(at.shape[1]) if axis is None else (axis,):
+        xa = at[:, a]
+        edges = _edges(xa, n, devices)
+        here = (_score(xa, edges, devices), xa, edges, jnp.int32(a))
+        if best is None:
+            best = here
+        else:
+            take = here[0] > best[0]
+            best = tuple(jnp.where(take, h, b) for h, b in zip(here, best))
+    return best[1], best[2], best[3]
+
+
 def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: FluidState, at: Array, lists):
     """This device's part of the whole fluid ``g`` (N particles in global order) as grouped
     at the positions ``at`` (N, d) (those of the list build): its slab at the quantile
@@ -169,8 +197,7 @@ def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: Fl
     builds). Returns ``(SlabState fields..., status)`` without ``t`` and ``n``."""
     n, d_count, w = g.x.shape[0], scfg.devices, scfg.halo
     d = lax.axis_index(AXIS)
-    xa = at[:, scfg.axis]
-    edges = _edges(xa, n, d_count)
+    xa, edges, axis = _cut(at, n, d_count, scfg.axis)
     lo, hi = edges[d], edges[d + 1]
     widths = edges[2:d_count] - edges[1 : d_count - 1]  # the inner slabs (D >= 3)
     thin = jnp.any(widths < w) if d_count >= 3 else jnp.zeros((), bool)
@@ -201,7 +228,7 @@ def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: Fl
     bad = (need > c) | (need_halo > hc)
     status = SlabStatus(overflow=bad | thin, thin=thin, need_capacity=need, need_halo=need_halo)
     maps = jnp.stack([s_left, s_right]), jnp.stack([r_left, r_right])
-    return local, idx, owned, *maps, jnp.stack([lo, hi]), lists, status
+    return local, idx, owned, *maps, jnp.stack([lo, hi]), axis, lists, status
 
 
 def _gathered(s: SlabState, n: int) -> FluidState:
@@ -252,10 +279,10 @@ def init(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, fluid: F
     as they were then, so the run goes on as it would have."""
     at = fluid.x if x_ref is None else x_ref
     lists = None if x_ref is None else verlet.stale(cfg, fluid.x, walls.rigid.x)
-    local, gid, owned, send, recv, bounds, lists, status = _select(scfg, cfg, walls, fluid, at, lists)
+    local, gid, owned, send, recv, bounds, axis, lists, status = _select(scfg, cfg, walls, fluid, at, lists)
     if x_ref is not None:  # one build, counted in no chunk
         lists = dataclasses.replace(lists, builds=jnp.zeros((), jnp.int32))
-    return SlabState(local, gid, owned, send, recv, bounds, lists, status, t=t, n=n_step)
+    return SlabState(local, gid, owned, send, recv, bounds, axis, lists, status, t=t, n=n_step)
 
 
 def step(model, cfg: verlet.SearchConfig, scfg: SlabConfig, s: SlabState, n: int) -> SlabState:
@@ -272,14 +299,14 @@ def step(model, cfg: verlet.SearchConfig, scfg: SlabConfig, s: SlabState, n: int
 
     def regroup(s):
         g = _gathered(s, n)
-        local, gid, owned, send, recv, bounds, lists, st = _select(scfg, cfg, model.walls, g, g.x, s.lists)
+        local, gid, owned, send, recv, bounds, axis, lists, st = _select(scfg, cfg, model.walls, g, g.x, s.lists)
         status = SlabStatus(
             overflow=s.status.overflow | st.overflow,
             thin=s.status.thin | st.thin,
             need_capacity=jnp.maximum(s.status.need_capacity, st.need_capacity),
             need_halo=jnp.maximum(s.status.need_halo, st.need_halo),
         )
-        return SlabState(local, gid, owned, send, recv, bounds, lists, status, s.t, s.n)
+        return SlabState(local, gid, owned, send, recv, bounds, axis, lists, status, s.t, s.n)
 
     s = lax.cond(2.0 * moved >= cfg.skin, regroup, lambda s: s, s)
     fluid = _rk2(model.fluid, model.walls, scfg, s, model.dt)
@@ -358,10 +385,11 @@ def mesh_map(fn, devices: int, split_in: tuple[bool, ...], split_out):
     return jax.shard_map(local, mesh=mesh(devices), in_specs=tuple(spec), out_specs=out_spec, check_vma=False)
 
 
-def plan(cfg: verlet.SearchConfig, x0: np.ndarray, devices: int, axis: int = 0) -> SlabConfig:
+def plan(cfg: verlet.SearchConfig, x0: np.ndarray, devices: int, axis: int | None = None) -> SlabConfig:
     """A slab configuration for the initial positions ``x0`` (N, d) on ``devices`` devices:
     the halo of :data:`HALO_SUPPORTS` supports plus the skin, buffers :data:`MARGIN` x what
-    the initial state needs (host-side, NumPy).
+    the initial state needs along the start's cut (host-side, NumPy; ``axis``: as
+    :attr:`SlabConfig.axis`, ``None`` chosen at every regroup).
 
     Raises ``ValueError`` for fewer than 2 devices, an axis the positions lack, fewer
     particles than devices, or inner slabs narrower than the halo (use fewer devices)."""
@@ -369,18 +397,23 @@ def plan(cfg: verlet.SearchConfig, x0: np.ndarray, devices: int, axis: int = 0) 
     n = x0.shape[0]
     if not isinstance(devices, int) or devices < 2:
         raise ValueError(f"devices must be an integer >= 2 for a slab decomposition (got {devices!r})")
-    if not 0 <= axis < x0.shape[1]:
-        raise ValueError(f"axis must be in 0 .. {x0.shape[1] - 1} (got {axis})")
+    if axis is not None and not 0 <= axis < x0.shape[1]:
+        raise ValueError(f"axis must be None or in 0 .. {x0.shape[1] - 1} (got {axis})")
     if n < devices:
         raise ValueError(f"{n} particles cannot be split into {devices} slabs")
     w = HALO_SUPPORTS * float(cfg.support) + float(cfg.skin)
-    xa = x0[:, axis]
-    xs = np.sort(xa)
-    edges = np.concatenate([[-np.inf], xs[[(n * k) // devices for k in range(1, devices)]], [np.inf]])
+    cuts = []
+    for a in range(x0.shape[1]) if axis is None else (axis,):
+        xa = x0[:, a]
+        xs = np.sort(xa)
+        edges = np.concatenate([[-np.inf], xs[[(n * k) // devices for k in range(1, devices)]], [np.inf]])
+        cuts.append((_score(xa, edges, devices), a, xa, edges))
+    _, start_axis, xa, edges = max(cuts, key=lambda c: c[0])  # the first of equal scores: as _cut
     widths = np.diff(edges)[1:-1]
     if devices >= 3 and np.any(widths < w):
         raise ValueError(
-            f"devices={devices}: the inner slabs ({np.min(widths):.4g} m wide at the start) must be at least "
+            f"devices={devices}: the inner slabs ({np.min(widths):.4g} m wide at the start, cut along "
+            f"{'xyz'[start_axis]}) must be at least "
             f"as wide as the halo ({w:.4g} m = {HALO_SUPPORTS} x 2h + skin); use fewer devices or a finer lattice"
         )
     need, halo = 0, 0
