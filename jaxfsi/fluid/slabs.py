@@ -63,8 +63,9 @@ from .state import FluidState
 #: the mesh axis of the slabs (the one of :mod:`jaxfsi.partition`)
 AXIS = "particles"
 #: halo width beyond a slab, in kernel supports (2h), before the Verlet skin is added: one
-#: stage reads the neighbours' fields, which read their neighbours (measured: one support
-#: changes the owned particles within a few steps, two leave them bitwise the same)
+#: stage reads the neighbours' fields, which read their neighbours (measured on the dam break
+#: at 5 mm, 214 steps: one support departs by 1.7e-3 relative in v, two leave the owned
+#: particles bitwise those of the one-device run)
 HALO_SUPPORTS = 2
 #: margin of the buffers over what the initial state needs (the flow moves particles
 #: between slabs; an overflow grows them)
