@@ -27,7 +27,7 @@ from .errors import SimulationError
 from .fluid import flow, slabs, verlet
 from .fluid.state import FluidState
 from .scan import masked_scan
-from .simulate import FlowProgram, capacities, with_capacities
+from .simulate import FlowProgram
 
 
 @functools.partial(jax.jit, static_argnames=("length", "particles"))
@@ -189,10 +189,11 @@ class SlabFlowProgram(FlowProgram):
     def host_values(self) -> dict:
         return {**super().host_values(), "slabs": [self.scfg.capacity, self.scfg.halo_capacity]}
 
+    def _stale(self, state):
+        return state  # a slab state takes its lists from the regrouping (imported, regrow)
+
     def restore(self, state, host):
-        self.e0, self.scale = float(host["e0"]), float(host["scale"])
-        if host["capacities"] != capacities(self.cfg):
-            self.cfg = with_capacities(self.cfg, host["capacities"])
+        state = super().restore(state, host)
         cap, halo = host.get("slabs", [self.scfg.capacity, self.scfg.halo_capacity])
         self.scfg = dataclasses.replace(self.scfg, capacity=int(cap), halo_capacity=int(halo))
         self._template = None

@@ -73,11 +73,23 @@ class ReducedMonitor(eqx.Module):
         return self.combine({k: v for k, (_, v) in self.parts(model, fluid, mask).items()})
 
 
+def potential(model: FlowModel, f: FluidState) -> Array:
+    """Gravity potential ``-sum m g . x`` (J; per unit depth in 2-D)."""
+    return -jnp.sum(f.mass * sum(model.fluid.gravity[a] * f.x[:, a] for a in range(f.x.shape[1])))
+
+
+def step_motion(model: FlowModel, speed: Array) -> Array:
+    """Bound on any particle's displacement in one step (m) from the largest speed (m/s):
+    the margin of the list-rebuild test (:func:`jaxfsi.fluid.verlet.needs_rebuild`)."""
+    g = jnp.sqrt(sum(model.fluid.gravity[a] ** 2 for a in range(model.fluid.gravity.shape[0])))
+    return model.dt * (1.5 * speed + g * model.dt)
+
+
 def record(model: FlowModel, s: FlowState, monitor: Callable | None = None) -> FlowRecord:
     """The record of a state; ``monitor(model, fluid) -> {name: scalar}`` adds scene series."""
     kin, internal = fr.energy(model.fluid, s.fluid)
     f = s.fluid
-    pot = -jnp.sum(f.mass * sum(model.fluid.gravity[a] * f.x[:, a] for a in range(f.x.shape[1])))
+    pot = potential(model, f)
     speed = jnp.sqrt(jnp.max(sum(f.v[:, a] ** 2 for a in range(f.x.shape[1]))))
     return FlowRecord(
         t=s.t,
@@ -101,9 +113,7 @@ def step(model: FlowModel, cfg: verlet.SearchConfig, s: FlowState) -> FlowState:
     """Refresh the lists if needed, then one RK2 mid-point step."""
     f = s.fluid
     speed = jnp.sqrt(jnp.max(sum(f.v[:, a] ** 2 for a in range(f.x.shape[1]))))
-    g = jnp.sqrt(sum(model.fluid.gravity[a] ** 2 for a in range(f.x.shape[1])))
-    motion = model.dt * (1.5 * speed + g * model.dt)  # bound on one step's displacement
-    lists = verlet.refresh(cfg, s.lists, f.x, model.walls.rigid.x, motion)
+    lists = verlet.refresh(cfg, s.lists, f.x, model.walls.rigid.x, step_motion(model, speed))
     fluid = rk2_step(model.fluid, lists.pairs, model.walls, f, model.dt, lists.facets)
     return FlowState(fluid=fluid, lists=lists, t=s.t + model.dt, n=s.n + 1)
 

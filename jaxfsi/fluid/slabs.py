@@ -54,14 +54,14 @@ import numpy as np
 from jax import Array, lax
 from jax.sharding import Mesh, PartitionSpec
 
+from ..partition import AXIS  # the mesh axis of the slabs: that of the partitioner's mesh
 from . import rates as fr
 from . import verlet
 from .boundary import FluidWalls, stage_rates
+from .flow import FlowRecord, ReducedMonitor, potential, step_motion
 from .model import SPHALE
 from .state import FluidState
 
-#: the mesh axis of the slabs (the one of :mod:`jaxfsi.partition`)
-AXIS = "particles"
 #: halo width beyond a slab, in kernel supports (2h), before the Verlet skin is added: one
 #: stage reads the neighbours' fields, which read their neighbours (measured on the dam break
 #: at 5 mm, 214 steps: one support departs by 1.7e-3 relative in v, two leave the owned
@@ -157,13 +157,16 @@ def _flat(mask: Array, size: int, fill: int) -> tuple[Array, Array]:
     return jnp.flatnonzero(mask, size=size, fill_value=fill).astype(jnp.int32), jnp.sum(mask, dtype=jnp.int32)
 
 
+def _rows(a: Array, idx: Array) -> Array:
+    """Rows ``idx`` of ``a``; an index past the end gives zeros."""
+    return jnp.take(a, idx, axis=0, mode="fill", fill_value=0)
+
+
 def _take(f: FluidState, idx: Array) -> FluidState:
     """Entries ``idx`` of ``f``; an index past the end gives an empty (inert) entry."""
-
-    def take(a):
-        return jnp.take(a, idx, axis=0, mode="fill", fill_value=0)
-
-    return FluidState(x=take(f.x), v=take(f.v), omega=take(f.omega), mass=take(f.mass), wall_x=f.wall_x)
+    return FluidState(
+        x=_rows(f.x, idx), v=_rows(f.v, idx), omega=_rows(f.omega, idx), mass=_rows(f.mass, idx), wall_x=f.wall_x
+    )
 
 
 def _score(xa, edges, devices: int):
@@ -205,7 +208,7 @@ def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: Fl
     idx, need = _flat((xa >= lo - w) & (xa < hi + w), scfg.capacity, n)
     local = _take(g, idx)
     valid = idx < n
-    la = jnp.take(xa, idx, mode="fill", fill_value=0)
+    la = _rows(xa, idx)
     owned = valid & (la >= lo) & (la < hi)
     c, hc = scfg.capacity, scfg.halo_capacity
     s_left = _flat(owned & (la < lo + w) & (d > 0), hc, c)[0]
@@ -221,7 +224,7 @@ def _select(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, g: Fl
         jnp.sum((xa >= hi) & (xa < hi + w)),
     ]
     need_halo = functools.reduce(jnp.maximum, counts).astype(jnp.int32)
-    x_at = jnp.take(at, idx, axis=0, mode="fill", fill_value=0)
+    x_at = _rows(at, idx)
     if lists is None:
         lists = verlet.stale(cfg, x_at, walls.rigid.x)
     else:
@@ -251,12 +254,8 @@ def _exchange(scfg: SlabConfig, s: SlabState, f: FluidState) -> FluidState:
     way)."""
     d = scfg.devices
     leaves = (f.x, f.v, f.omega, f.mass)
-
-    def take(a, idx):
-        return jnp.take(a, idx, axis=0, mode="fill", fill_value=0)
-
-    to_left = tuple(take(a, s.send[0]) for a in leaves)
-    to_right = tuple(take(a, s.send[1]) for a in leaves)
+    to_left = tuple(_rows(a, s.send[0]) for a in leaves)
+    to_right = tuple(_rows(a, s.send[1]) for a in leaves)
     from_right = lax.ppermute(to_left, AXIS, [(i, i - 1) for i in range(1, d)])
     from_left = lax.ppermute(to_right, AXIS, [(i, i + 1) for i in range(d - 1)])
     out = [
@@ -267,9 +266,9 @@ def _exchange(scfg: SlabConfig, s: SlabState, f: FluidState) -> FluidState:
 
 
 def _global_max_norm(a: Array, owned: Array) -> Array:
-    """``max |a_i|`` over the owned entries of all devices (as :func:`verlet.max_norm`)."""
-    sq = sum(a[:, k] ** 2 for k in range(a.shape[1]))
-    return jnp.sqrt(lax.pmax(jnp.max(jnp.where(owned, sq, 0.0), initial=0.0), AXIS))
+    """:func:`verlet.max_norm` over the owned entries of all devices (the square root is
+    monotone: the largest of the devices' norms is the norm of the largest)."""
+    return lax.pmax(verlet.max_norm(jnp.where(owned[:, None], a, 0.0)), AXIS)
 
 
 def init(scfg: SlabConfig, cfg: verlet.SearchConfig, walls: FluidWalls, fluid: FluidState, t, n_step, x_ref=None):
@@ -292,9 +291,7 @@ def step(model, cfg: verlet.SearchConfig, scfg: SlabConfig, s: SlabState, n: int
     then one RK2 mid-point step of the buffer. ``model``: a
     :class:`~jaxfsi.fluid.flow.FlowModel`; ``n``: the particle count."""
     f = _exchange(scfg, s, s.fluid)
-    speed = _global_max_norm(f.v, s.owned)
-    g = jnp.sqrt(sum(model.fluid.gravity[a] ** 2 for a in range(f.x.shape[1])))
-    motion = model.dt * (1.5 * speed + g * model.dt)
+    motion = step_motion(model, _global_max_norm(f.v, s.owned))
     moved = _global_max_norm(f.x - s.lists.x_ref, s.owned) + motion
     s = dataclasses.replace(s, fluid=f)
 
@@ -332,17 +329,14 @@ def record(model, s: SlabState, n: int, monitor=None):
     entries of all devices (``lax.psum``). A :class:`~jaxfsi.fluid.flow.ReducedMonitor`
     (the scenes' monitors) is reduced the same way; any other ``monitor`` sees the whole
     fluid, gathered every step (``N`` entries per device per step)."""
-    from .flow import FlowRecord, ReducedMonitor
-
     f, own = s.fluid, s.owned
-    d = f.x.shape[1]
-    m = jnp.where(own, f.mass, 0.0)
-    v2 = sum(f.v[:, a] ** 2 for a in range(d))
-    kin = 0.5 * jnp.sum(m * v2)
+    mine = dataclasses.replace(f, mass=jnp.where(own, f.mass, 0.0))  # the others weigh nothing
+    v2 = sum(f.v[:, a] ** 2 for a in range(f.x.shape[1]))
+    kin = 0.5 * jnp.sum(mine.mass * v2)
+    # the density of the owned entries only (an empty entry's is 0, its internal energy not finite)
     internal = jnp.sum(jnp.where(own, f.mass * model.fluid.eos.internal_energy(f.rho), 0.0))
-    pot = -jnp.sum(m * sum(model.fluid.gravity[a] * f.x[:, a] for a in range(d)))
-    mom = jnp.stack([jnp.sum(m * f.v[:, a]) for a in range(d)])
-    kin, internal, pot, mom = lax.psum((kin, internal, pot, mom), AXIS)
+    sums = (kin, internal, potential(model, mine), fr.momentum(mine))
+    kin, internal, pot, mom = lax.psum(sums, AXIS)
     speed = jnp.sqrt(lax.pmax(jnp.max(jnp.where(own, v2, 0.0)), AXIS))
     if monitor is None:
         mons = {}
