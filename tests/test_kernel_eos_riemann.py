@@ -50,6 +50,24 @@ def test_lattice_beta_values_from_the_notes():
     assert lattice_beta(k, 2.0) == pytest.approx(0.996, abs=1e-3)
 
 
+def test_lattice_beta_is_cached_per_precision():
+    """beta computed while float64 is off (float32 kernel values: 5e-8 off in 1-D, 1.4e-7 in
+    2-D, measured) is not reused once float64 is on: in 1-D at h = 1.5 dx it is then 80/81
+    to round-off. (A float32 value reused in float64 runs once put 4e-7 between the same
+    run in two processes.)"""
+    k = WendlandC2(dim=1)
+    h_over_dx = 1.5 + 1e-12  # a ratio no other test has cached
+    jax.config.update("jax_enable_x64", False)
+    try:
+        b32 = lattice_beta(k, h_over_dx)
+    finally:
+        jax.config.update("jax_enable_x64", True)
+    b64 = lattice_beta(k, h_over_dx)
+    assert b64 == pytest.approx(80.0 / 81.0, rel=1e-11)  # 1e-12 off 1.5: a 1e-12 shift at most
+    assert abs(b32 - 80.0 / 81.0) > 1e-9  # the float32 value (5.2e-8 off)
+    assert abs(b32 - b64) < 1e-6
+
+
 @pytest.mark.parametrize(
     "eos",
     [LinearEOS(rho0=1000.0, c0=1500.0, p_ref=2e7), LinearEOS(rho0=1000.0, c0=1500.0), TaitEOS(rho0=1000.0, c0=50.0)],

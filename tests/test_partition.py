@@ -4,11 +4,14 @@ device count is a ValueError before anything is compiled."""
 
 import textwrap
 
+import numpy as np
 import pytest
 from conftest import run_on_forced_devices
 
 from jaxfsi import partition
 from jaxfsi.scenes import dam_break_elastic_wall as dbw
+from jaxfsi.scenes.params import Precision
+from jaxfsi.simulate import simulate
 from jaxfsi.sweep import sweep
 
 #: partitioned against one device (float32), relative to each field's largest value
@@ -42,22 +45,20 @@ CHILD = textwrap.dedent(
     summary = run_scene("dam-break", p4, None, progress=False, plots=False)
     width = four.state.lists.pairs.idx.shape[1]
     placed = partition.place(four.state, partition.particle_mesh(4), f0.x.shape[0], width)
-    # a coupled scene: the elastic wall (its default scheme), the solid replicated
+    # a coupled scene: the elastic wall (its default scheme), the solid replicated, in
+    # float64; its one-device run is the test process's (WALL below)
+    jax.config.update("jax_enable_x64", True)
     from jaxfsi.scenes import dam_break_elastic_wall as dbw
+    from jaxfsi.scenes.params import Precision
     from jaxfsi.simulate import simulate
-    pw = dbw.DamBreakElasticWallParams(t_end=0.01, snapshots=0)
+    pw = dbw.DamBreakElasticWallParams(t_end=0.01, snapshots=0, precision=Precision.FLOAT64)
     pw = dataclasses.replace(pw, fluid=dataclasses.replace(pw.fluid, dx=0.005))
     wmodel, scheme, wf0, ws0 = dbw.build(pw)
     wsteps = dbw.steps(pw, scheme)
-    w1 = simulate(wmodel, scheme, wf0, ws0, wsteps, progress=False, devices=1).state
     w4 = simulate(wmodel, scheme, wf0, ws0, wsteps, progress=False, devices=4).state
-    pairs = [(w1.fluid.x, w4.fluid.x), (w1.fluid.v, w4.fluid.v), (w1.fluid.mass, w4.fluid.mass)]
-    pairs.append((w1.solid.u, w4.solid.u))
-    wall = [float(np.max(np.abs(np.asarray(a) - np.asarray(b))) / np.max(np.abs(np.asarray(a)))) for a, b in pairs]
+    np.savez("@WALL@", x=w4.fluid.x, v=w4.fluid.v, mass=w4.fluid.mass, u=w4.solid.u)
     print("RESULT " + json.dumps({
-        "wall": dict(zip(["x", "v", "mass", "u"], wall)),
         "wall_steps": wsteps,
-        "wall_moved": float(np.max(np.abs(np.asarray(w1.solid.u)))),
         "wall_dtype": str(wf0.x.dtype),
         "diff": diff,
         "steps": steps,
@@ -72,9 +73,22 @@ CHILD = textwrap.dedent(
 )
 
 
+#: the coupled scene of the child, float64: the size of test_compile_once and
+#: test_dam_break_elastic_wall (dx = 5 mm), whose one-device programs the session's
+#: compilation cache holds (a one-device program compiled in a process of four devices is
+#: another cache entry: the reference runs here, in the test process)
+WALL = dbw.DamBreakElasticWallParams(
+    fluid=dbw.WallFluidParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.01, snapshots=0
+)
+
+
 @pytest.fixture(scope="module")
-def four_devices():
-    return run_on_forced_devices(CHILD, 4)
+def four_devices(tmp_path_factory):
+    path = tmp_path_factory.mktemp("partition") / "wall.npz"
+    r = run_on_forced_devices(CHILD.replace("@WALL@", str(path)), 4)
+    with np.load(path) as f:
+        r["wall_state"] = {k: f[k] for k in f.files}
+    return r
 
 
 def test_dam_break_on_four_devices_equals_one(four_devices):
@@ -90,13 +104,22 @@ def test_dam_break_on_four_devices_equals_one(four_devices):
 
 
 def test_a_coupled_scene_on_four_devices_equals_one(four_devices):
-    """The dam break on the elastic wall (dx = 5 mm, float32, its default scheme), 10 ms, on
+    """The dam break on the elastic wall (dx = 5 mm, float64, its default scheme), 10 ms, on
     four devices by the partitioner (the solid replicated): the fluid's positions,
     velocities and masses and the wall's displacements within 1e-5 relative of the
-    one-device run (measured: 0, 72 steps), the wall having moved (0.14 mm)."""
+    one-device run of this process (measured: 0, 72 steps; 4e-7 in the velocities while a
+    float32 lattice beta, cached before the child switched float64 on, was reused), the
+    wall having moved (0.14 mm)."""
     r = four_devices
-    assert r["wall_dtype"] == "float32" and r["wall_steps"] > 10 and r["wall_moved"] > 1e-5
-    assert max(r["wall"].values()) <= TOL, r["wall"]
+    model, scheme, f0, s0 = dbw.build(WALL)
+    steps = dbw.steps(WALL, scheme)
+    one = simulate(model, scheme, f0, s0, steps, progress=False).state
+    ref = {"x": one.fluid.x, "v": one.fluid.v, "mass": one.fluid.mass, "u": one.solid.u}
+    four = r["wall_state"]
+    diff = {k: float(np.max(np.abs(np.asarray(a) - four[k])) / np.max(np.abs(np.asarray(a)))) for k, a in ref.items()}
+    assert r["wall_dtype"] == "float64" and four["x"].dtype == np.float64
+    assert r["wall_steps"] == steps > 10 and float(np.max(np.abs(np.asarray(one.solid.u)))) > 1e-5
+    assert max(diff.values()) <= TOL, diff
 
 
 def test_device_counts_checked_before_compiling():

@@ -64,7 +64,6 @@ class WendlandC2(eqx.Module):
         return self._sigma(h) / (h * h) * (5.0 * t**3)
 
 
-@functools.lru_cache(maxsize=64)
 def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     """Lattice gradient factor ``beta`` of a full, regular lattice of spacing ``dx``.
 
@@ -72,8 +71,15 @@ def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     ``grad_i W_ij = dW/dr (x_i - x_j)/r``. On a lattice it is not 1 (0.9877 at ``h = 1.5 dx``
     in 1-D): waves then run at ``beta c0``. Dividing every ``grad W`` by ``beta`` (a constant,
     so antisymmetry and conservation are kept) removes that error. Host-side NumPy; cached
-    per kernel and ratio (a kernel is hashable: its dimension).
+    per kernel, ratio and precision (a kernel is hashable: its dimension): the kernel's
+    derivative is evaluated by JAX, in float64 only where ``jax_enable_x64`` is on, so a value
+    computed in a float32 process is not reused once float64 is switched on.
     """
+    return _lattice_beta(kernel, float(h_over_dx), bool(jax.config.jax_enable_x64))
+
+
+@functools.lru_cache(maxsize=64)
+def _lattice_beta(kernel: WendlandC2, h_over_dx: float, x64: bool) -> float:
     dx = 1.0
     h = h_over_dx * dx
     n = int(math.ceil(2.0 * h_over_dx)) + 1

@@ -361,15 +361,17 @@ def wall_presence(model: SPHALE, geom) -> Array:
     -> 0 smoothly as the walls leave the support ``2h``; facets beyond ``2h``, which a
     Verlet skin lists, weigh nothing, so the lists' make-up changes nothing)."""
     sigma = slot_sum(geom.s * jnp.where(geom.mask, model.kernel.w(geom.r, model.h), 0.0))
-    return jnp.minimum(sigma * model.h / _flat_wall_sum(model.kernel, PRESENCE_DISTANCE), 1.0)
+    flat = _flat_wall_sum(model.kernel, PRESENCE_DISTANCE, bool(jax.config.jax_enable_x64))
+    return jnp.minimum(sigma * model.h / flat, 1.0)
 
 
 @functools.lru_cache(maxsize=16)
-def _flat_wall_sum(kernel, y: float) -> float:
+def _flat_wall_sum(kernel, y: float, x64: bool) -> float:
     """``h sum_k s_k W_ik`` of a particle at distance ``y h`` from an infinite flat wall
     (``h int W(h sqrt(y^2 + t^2), h) dt``, independent of ``h`` in 2-D; 1-D: ``h W(y h, h)``).
-    Cached per kernel (hashable: its dimension) and distance: a constant, evaluated once per
-    process as one compiled program, not a dozen eager ops at every trace."""
+    Cached per kernel (hashable: its dimension), distance and precision (``x64``: whether
+    ``jax_enable_x64`` is on, in which the kernel is evaluated): a constant, evaluated once
+    per process and precision as one compiled program, not a dozen eager ops at every trace."""
     with jax.ensure_compile_time_eval():  # a constant of the kernel, also inside a trace
         w = jax.jit(kernel.w)
         if kernel.dim == 1:

@@ -61,6 +61,7 @@ from .params import (
     param,
     require_choice,
     require_positive,
+    widest_float,
 )
 from .steps import solid_finer_steps
 from .tank_2d import (
@@ -199,8 +200,10 @@ def obstacle_mesh(p: DamBreakElasticWallParams) -> so.Mesh2D:
     return so.rectangle(origin=(s.x0, 0.0), size=(s.width, s.height), divisions=(s.nx, s.ny))
 
 
-def solid_model(p: DamBreakElasticWallParams, dtype=jnp.float64) -> tuple[so.Mesh2D, so.SolidModel]:
-    """The obstacle: mesh and :class:`~jaxfsi.solid.SolidModel` (clamped foot, self-weight)."""
+def solid_model(p: DamBreakElasticWallParams, dtype=None) -> tuple[so.Mesh2D, so.SolidModel]:
+    """The obstacle: mesh and :class:`~jaxfsi.solid.SolidModel` (clamped foot, self-weight);
+    ``dtype`` None: the widest float (:func:`~jaxfsi.scenes.params.widest_float`)."""
+    dtype = widest_float() if dtype is None else dtype
     s = p.obstacle
     mesh = obstacle_mesh(p)
     kind = so.SaintVenantKirchhoff if s.material is MaterialKind.SVK else so.SmallStrain
@@ -213,14 +216,14 @@ def solid_model(p: DamBreakElasticWallParams, dtype=jnp.float64) -> tuple[so.Mes
 
 
 @functools.lru_cache(maxsize=16)
-def _solid_limit(obstacle: ObstacleParams) -> float:
-    _, model = solid_model(DamBreakElasticWallParams(obstacle=obstacle))
+def _solid_limit(obstacle: ObstacleParams, dtype) -> float:
+    _, model = solid_model(DamBreakElasticWallParams(obstacle=obstacle), dtype)
     return float(so.critical_time_step(model))
 
 
 def solid_limit(p: DamBreakElasticWallParams) -> float:
-    """The obstacle's stability limit ``2/omega_max`` at rest (Lanczos), s."""
-    return _solid_limit(p.obstacle)
+    """The obstacle's stability limit ``2/omega_max`` at rest (Lanczos, in the widest float), s."""
+    return _solid_limit(p.obstacle, widest_float())
 
 
 def time_steps(p: DamBreakElasticWallParams) -> tuple[float, float, int]:

@@ -97,6 +97,17 @@ def dtype_of(precision: Precision):
     return jnp.float64 if precision is Precision.FLOAT64 else jnp.float32
 
 
+def widest_float():
+    """The widest float dtype JAX gives now: float64 with ``jax_enable_x64``, else float32.
+    The scenes' host-side constants (stability limits, static references) are computed in
+    it and cached per precision, so a value computed in a float32 process is not reused once
+    float64 is switched on (and no float64 request is truncated with a warning)."""
+    import jax
+    import jax.numpy as jnp
+
+    return jnp.float64 if jax.config.jax_enable_x64 else jnp.float32
+
+
 def require_choice(name: str, value: enum.Enum, params) -> None:
     """``value`` of the field ``name`` of ``params`` is one of its ``choices`` (if it has)."""
     choices = {f.name: f for f in dataclasses.fields(params)}[name].metadata.get("choices")

@@ -8,6 +8,7 @@ import functools
 import jax.numpy as jnp
 
 from ... import solid as so
+from ..params import widest_float
 from .params import HydrostaticPlateParams, PlateParams
 
 
@@ -16,8 +17,10 @@ def plate_mesh(s: PlateParams) -> so.Mesh2D:
     return so.rectangle(origin=(0.0, -s.thickness), size=(s.span, s.thickness), divisions=(s.nx, s.ny))
 
 
-def solid_model(p: HydrostaticPlateParams, dtype=jnp.float64) -> tuple[so.Mesh2D, so.SolidModel]:
-    """The plate: mesh and :class:`~jaxfsi.solid.SolidModel` (clamped ends, self-weight)."""
+def solid_model(p: HydrostaticPlateParams, dtype=None) -> tuple[so.Mesh2D, so.SolidModel]:
+    """The plate: mesh and :class:`~jaxfsi.solid.SolidModel` (clamped ends, self-weight);
+    ``dtype`` None: the widest float (:func:`~jaxfsi.scenes.params.widest_float`)."""
+    dtype = widest_float() if dtype is None else dtype
     s = p.plate
     mesh = plate_mesh(s)
     mat = so.SmallStrain(E=jnp.asarray(s.E, dtype), nu=jnp.asarray(s.nu, dtype), rho=jnp.asarray(s.rho, dtype))
@@ -29,13 +32,14 @@ def solid_model(p: HydrostaticPlateParams, dtype=jnp.float64) -> tuple[so.Mesh2D
 
 
 @functools.lru_cache(maxsize=16)
-def _solid_limit(span, thickness, rho, E, nu, nx, ny) -> float:
+def _solid_limit(span, thickness, rho, E, nu, nx, ny, dtype) -> float:
     s = PlateParams(span=span, thickness=thickness, rho=rho, E=E, nu=nu, nx=nx, ny=ny)
-    _, model = solid_model(HydrostaticPlateParams(plate=s))
+    _, model = solid_model(HydrostaticPlateParams(plate=s), dtype)
     return float(so.critical_time_step(model))
 
 
 def solid_limit(p: HydrostaticPlateParams) -> float:
-    """The plate's stability limit ``2/omega_max`` (s), Lanczos on the assembled operator."""
+    """The plate's stability limit ``2/omega_max`` (s), Lanczos on the assembled operator
+    (in the widest float)."""
     s = p.plate
-    return _solid_limit(s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny)
+    return _solid_limit(s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny, widest_float())

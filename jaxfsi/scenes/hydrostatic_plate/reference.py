@@ -15,6 +15,7 @@ from ... import solid as so
 from ...coupling import CoupledModel, InterfaceMap
 from ...fluid.eos import TaitEOS
 from ...fluid.geometry import lattice_block
+from ..params import widest_float
 from .model import _midspan_node
 from .params import FluidParams, HydrostaticPlateParams, PlateParams
 from .plate import solid_model
@@ -27,14 +28,14 @@ TIMOSHENKO = -7.110e-5
 
 
 @functools.lru_cache(maxsize=16)
-def _static(pressure, span, thickness, rho, E, nu, nx, ny, facets_per_edge, g) -> tuple[float, float, float]:
+def _static(pressure, span, thickness, rho, E, nu, nx, ny, facets_per_edge, g, dtype) -> tuple[float, float, float]:
     p = HydrostaticPlateParams(
         fluid=FluidParams(g=g),
         plate=PlateParams(
             span=span, thickness=thickness, rho=rho, E=E, nu=nu, nx=nx, ny=ny, facets_per_edge=facets_per_edge
         ),
     )
-    mesh, model = solid_model(p)
+    mesh, model = solid_model(p, dtype)
     wet = so.wet_surface(mesh, mesh.edges("top"), so.GaussFacets(facets_per_edge))
     f_ext = _load(wet, model.mesh.X, model.f_body, pressure)
     u = so.solve_static(model.mesh, model.free, f_ext)
@@ -88,7 +89,7 @@ def static_strain_energy(p: HydrostaticPlateParams) -> float:
 def _static_of(p: HydrostaticPlateParams, pressure: float | None) -> tuple[float, float, float]:
     f, s = p.fluid, p.plate
     q = f.rho0 * f.g * f.depth if pressure is None else pressure
-    return _static(float(q), s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny, s.facets_per_edge, f.g)
+    return _static(float(q), s.span, s.thickness, s.rho, s.E, s.nu, s.nx, s.ny, s.facets_per_edge, f.g, widest_float())
 
 
 def plate_theory(p: HydrostaticPlateParams) -> tuple[float, float]:
