@@ -4,6 +4,7 @@ tracers (:data:`TRACEABLE`); the monitored series and the snapshots of a run."""
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import functools
 import math
@@ -119,13 +120,7 @@ def structure(p: HydrostaticPlateParams) -> Structure:
 
 @functools.lru_cache(maxsize=8)
 def _structure(p: HydrostaticPlateParams) -> Structure:
-    if _tracing():  # concrete values inside a trace: every operation evaluated on the spot
-        with jax.ensure_compile_time_eval():
-            return _build_structure(p)
-    # outside a trace the same code, without the evaluation context: there it also evaluates,
-    # one compile each, the constants inside the jitted list build (iotas, zeros, masks), a
-    # cold run's 1.7 s of 4.2 s of small programs (2-core CPU)
-    return _build_structure(p)
+    return _build_structure(p, _tracing())
 
 
 def _tracing() -> bool:
@@ -137,7 +132,24 @@ def _tracing() -> bool:
     return not trace_state_clean()
 
 
-def _build_structure(p: HydrostaticPlateParams) -> Structure:
+def _build_structure(p: HydrostaticPlateParams, tracing: bool) -> Structure:
+    """The structure from concrete values. Inside a trace (``tracing``) the scene's few array
+    operations run in JAX's evaluation context (evaluated on the spot, not staged into the
+    trace), and the list build runs as its compiled program, lowered outside that context:
+    lowered inside it, every constant of the build (iotas, zeros, masks) was evaluated as a
+    program of its own (about 45 compiles, 1.5-3 s of the 6-10 s trace of the plate's
+    differentiated run on 2 cores). Outside a trace nothing needs the context."""
+    with jax.ensure_compile_time_eval() if tracing else contextlib.nullcontext():
+        pre = _lists_input(p)
+    x_dev, facet_x, grid, radius, caps = pre[:5]
+    pairs, cross = _build.lower(x_dev, facet_x, grid, radius, **caps).compile()(x_dev, facet_x, grid, radius)
+    with jax.ensure_compile_time_eval() if tracing else contextlib.nullcontext():
+        return _finish_structure(p, pre, pairs, cross)
+
+
+def _lists_input(p: HydrostaticPlateParams):
+    """What the fixed lists are built from: ``(x_dev, facet_x, grid, radius, capacities, x,
+    mesh, walls, interface)``."""
     dt = dtype_of(p)
     f, s = p.fluid, p.plate
     h = f.h_factor * f.dx
@@ -167,7 +179,14 @@ def _build_structure(p: HydrostaticPlateParams) -> Structure:
     dense = max(s.facets_per_edge / (s.span / s.nx), 1.0 / f.dx)  # facets per metre
     fcap = min(n_facets, int(6.0 * radius * dense) + 8)
     fcell = min(n_facets, int(4.0 * grid.cell_size * dense) + 8)
-    pairs, cross = _build(x_dev, facet_x, grid, radius, int(2.0 * area) + 8, per_cell, fcap, fcell)
+    caps = {"capacity": int(2.0 * area) + 8, "cell_capacity": per_cell, "facet_capacity": fcap}
+    return x_dev, facet_x, grid, radius, {**caps, "facet_cell_capacity": fcell}, x, mesh, walls, interface
+
+
+def _finish_structure(p: HydrostaticPlateParams, pre, pairs, cross) -> Structure:
+    """The :class:`Structure` from :func:`_lists_input`'s ``pre`` and the built lists."""
+    f = p.fluid
+    x, mesh, walls, interface = pre[5:]
     idx, mask = _trimmed(pairs, "particle neighbour")
     fidx, fmask = _trimmed(cross, "particle-facet")
     return Structure(
