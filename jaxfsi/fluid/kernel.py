@@ -70,10 +70,10 @@ def lattice_beta(kernel: WendlandC2, h_over_dx: float) -> float:
     ``beta I = sum_j omega_j (x_j - x_i) (x) grad_i W_ij`` (-> I in the continuum limit), with
     ``grad_i W_ij = dW/dr (x_i - x_j)/r``. On a lattice it is not 1 (0.9877 at ``h = 1.5 dx``
     in 1-D): waves then run at ``beta c0``. Dividing every ``grad W`` by ``beta`` (a constant,
-    so antisymmetry and conservation are kept) removes that error. Host-side NumPy; cached
-    per kernel, ratio and precision (a kernel is hashable: its dimension): the kernel's
-    derivative is evaluated by JAX, in float64 only where ``jax_enable_x64`` is on, so a value
-    computed in a float32 process is not reused once float64 is switched on.
+    so antisymmetry and conservation are kept) removes that error. Summed on the host
+    (NumPy) from the kernel's derivative evaluated by JAX, which is float64 only where
+    ``jax_enable_x64`` is on: cached per kernel, ratio and precision (a kernel is hashable:
+    its dimension), so a value computed while float64 was off is not reused once it is on.
     """
     return _lattice_beta(kernel, float(h_over_dx), bool(jax.config.jax_enable_x64))
 
