@@ -91,6 +91,10 @@ EXPECTED = {
         ["cases/*/ms_per_step/*", "cases/*/compile_s/*", "cases/*/slowdown", "cases/*/max_relative_difference/*"],
     ),
     "compile_times.py": ("compile_times.json", ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s"]),
+    "compiler_options.py": (
+        "compiler_options.json",
+        ["cases/*/*/compile_median_s", "cases/*/*/call_median_s", "cases/*/*/compile_ratio", "cases/*/*/call_ratio"],
+    ),
     "coupled_profile.py": (
         "coupled_profile.json",
         ["cases/*/macro_step_s", "cases/*/in_chunk/step_s", "cases/*/in_chunk/parts/*/kernel_s"],

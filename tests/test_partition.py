@@ -14,7 +14,7 @@ from jaxfsi.scenes.params import Precision
 from jaxfsi.simulate import simulate
 from jaxfsi.sweep import sweep
 
-#: partitioned against one device (float32), relative to each field's largest value
+#: partitioned against one device, relative to each field's largest value
 TOL = 1e-5
 
 CHILD = textwrap.dedent(
@@ -51,8 +51,9 @@ CHILD = textwrap.dedent(
     from jaxfsi.scenes import dam_break_elastic_wall as dbw
     from jaxfsi.scenes.params import Precision
     from jaxfsi.simulate import simulate
-    pw = dbw.DamBreakElasticWallParams(t_end=0.01, snapshots=0, precision=Precision.FLOAT64)
-    pw = dataclasses.replace(pw, fluid=dataclasses.replace(pw.fluid, dx=0.005))
+    pw = dbw.DamBreakElasticWallParams(
+        fluid=dbw.WallFluidParams(dx=0.005), precision=Precision.FLOAT64, t_end=0.01, snapshots=0
+    )
     wmodel, scheme, wf0, ws0 = dbw.build(pw)
     wsteps = dbw.steps(pw, scheme)
     w4 = simulate(wmodel, scheme, wf0, ws0, wsteps, progress=False, devices=4).state
@@ -73,7 +74,7 @@ CHILD = textwrap.dedent(
 )
 
 
-#: the coupled scene of the child, float64: the size of test_compile_once and
+#: the coupled scene of the child (the same parameters), float64: the size of test_compile_once and
 #: test_dam_break_elastic_wall (dx = 5 mm), whose one-device programs the session's
 #: compilation cache holds (a one-device program compiled in a process of four devices is
 #: another cache entry: the reference runs here, in the test process)

@@ -138,18 +138,21 @@ def _build_structure(p: HydrostaticPlateParams, tracing: bool) -> Structure:
     trace), and the list build runs as its compiled program, lowered outside that context:
     lowered inside it, every constant of the build (iotas, zeros, masks) was evaluated as a
     program of its own (about 45 compiles, 1.5-3 s of the 6-10 s trace of the plate's
-    differentiated run on 2 cores). Outside a trace nothing needs the context."""
-    with jax.ensure_compile_time_eval() if tracing else contextlib.nullcontext():
-        pre = _lists_input(p)
-    x_dev, facet_x, grid, radius, caps = pre[:5]
-    pairs, cross = _build.lower(x_dev, facet_x, grid, radius, **caps).compile()(x_dev, facet_x, grid, radius)
-    with jax.ensure_compile_time_eval() if tracing else contextlib.nullcontext():
-        return _finish_structure(p, pre, pairs, cross)
+    differentiated run on 2 cores). Outside a trace nothing needs the context, and the
+    jitted build is called as it is."""
+    context = jax.ensure_compile_time_eval if tracing else contextlib.nullcontext
+    with context():
+        args, caps, scene = _lists_input(p)
+    build = _build.lower(*args, **caps).compile() if tracing else functools.partial(_build, **caps)
+    pairs, cross = build(*args)
+    with context():
+        return _finish_structure(p, scene, pairs, cross)
 
 
 def _lists_input(p: HydrostaticPlateParams):
-    """What the fixed lists are built from: ``(x_dev, facet_x, grid, radius, capacities, x,
-    mesh, walls, interface)``."""
+    """What the fixed lists are built from: ``(args, capacities, scene)``, the arguments
+    ``(x, facet_x, grid, radius)`` and the static capacities of :func:`_build`, and the
+    scene's ``(x, mesh, walls, interface)`` that the structure keeps."""
     dt = dtype_of(p)
     f, s = p.fluid, p.plate
     h = f.h_factor * f.dx
@@ -180,13 +183,14 @@ def _lists_input(p: HydrostaticPlateParams):
     fcap = min(n_facets, int(6.0 * radius * dense) + 8)
     fcell = min(n_facets, int(4.0 * grid.cell_size * dense) + 8)
     caps = {"capacity": int(2.0 * area) + 8, "cell_capacity": per_cell, "facet_capacity": fcap}
-    return x_dev, facet_x, grid, radius, {**caps, "facet_cell_capacity": fcell}, x, mesh, walls, interface
+    caps["facet_cell_capacity"] = fcell
+    return (x_dev, facet_x, grid, radius), caps, (x, mesh, walls, interface)
 
 
-def _finish_structure(p: HydrostaticPlateParams, pre, pairs, cross) -> Structure:
-    """The :class:`Structure` from :func:`_lists_input`'s ``pre`` and the built lists."""
+def _finish_structure(p: HydrostaticPlateParams, scene, pairs, cross) -> Structure:
+    """The :class:`Structure` from :func:`_lists_input`'s ``scene`` and the built lists."""
     f = p.fluid
-    x, mesh, walls, interface = pre[5:]
+    x, mesh, walls, interface = scene
     idx, mask = _trimmed(pairs, "particle neighbour")
     fidx, fmask = _trimmed(cross, "particle-facet")
     return Structure(
