@@ -2,6 +2,7 @@
 corners) and exact momentum exchange with the walls (the long runs: test_fluid_2d_runs.py)."""
 
 import dataclasses
+import re
 
 import jax
 import jax.numpy as jnp
@@ -117,3 +118,45 @@ def test_momentum_exchange_with_walls_is_exact_2d():
         scale = float(jnp.sum(new.mass) * 0.5)
         assert float(jnp.max(jnp.abs(dp + impulse))) < 1e-11 * scale
         s = new
+
+
+def _fusion_instructions(compiled) -> int:
+    """Instructions inside the fusions of a compiled program (what XLA compiles per kernel)."""
+    text = compiled.as_text()
+    sizes, current = {}, None
+    for line in text.splitlines():
+        if line and not line.startswith(" ") and line.endswith("{"):
+            current = line.split()[0].lstrip("%")
+            sizes[current] = 0
+        elif current and line.strip() not in ("", "}"):
+            sizes[current] += 1
+    called = re.findall(r"= \S+ fusion\(.*?calls=%?([\w.\-]+)", text)
+    return sum(sizes.get(c, 0) for c in called)
+
+
+def test_shared_wall_terms_are_computed_once_and_change_no_number(monkeypatch):
+    """The facet relation and the stage's wall terms store their shared intermediates (wall
+    weights, slot sums, solves, wall pressures) by dividing them by a one that XLA cannot fold
+    (``vec.computed_once``): the compiled stage has fewer fusion instructions than with a
+    constant one (XLA recomputes a cheap producer in each consumer), and its rates and facet
+    pressures are bitwise the same (measured: 3,647 fusion instructions against 4,889). With
+    the 2-D scenes' options (wall-tangent correction, hydrostatic wall state, sparse fill)."""
+    from jaxfsi.fluid.wall_state import HydrostaticWallState
+
+    model, walls, state, lists, _ = tank(dx=0.04, correction=fc.WallTangentRenormalisation())
+    model = dataclasses.replace(
+        model, wall_state=HydrostaticWallState(), wall_weight=fl.LatticeWallWeight(sparse_fill=0.28)
+    )
+
+    def compiled():
+        fn = jax.jit(lambda s: boundary.stage_rates(model, lists.pairs, walls, s, lists.facets))
+        exe = fn.lower(state).compile()
+        rates, _, p_k = exe(state)
+        return _fusion_instructions(exe), jax.tree.leaves((rates, p_k))
+
+    size_once, out_once = compiled()
+    monkeypatch.setattr(fr, "run_time_one", lambda x: jnp.ones((), x.dtype))  # folded away
+    size_folded, out_folded = compiled()
+    for a, b in zip(out_once, out_folded):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert size_once < 0.9 * size_folded, (size_once, size_folded)

@@ -29,7 +29,7 @@ from .model import SPHALE
 from .neighbours import Neighbours
 from .riemann import acoustic, wall_pressure
 from .state import FluidState, WallFacets
-from .vec import slot_sum
+from .vec import computed_once, run_time_one, slot_sum
 from .walls import FacetSlots, WallRelation, dense_slots, normal_velocity, slot_geometry, wall_relation
 
 
@@ -160,7 +160,7 @@ def facet_relation(
     the neighbour lists, needed by a wall state that uses ``B_i`` of the wall rows."""
     if slots is None:
         slots = dense_slots(state.x.shape[0], facets.count)
-    geom = slot_geometry(state.x, facets, slots)
+    geom = slot_geometry(state.x, facets, slots, run_time_one(state.x))
     # B_i and the neighbours' fill of the wall rows, in one pass over their neighbours; B_i
     # is kept in the relation for the stage rates' corrections
     b, fill = _rows_sums(model, state, nbr, fields, slots, _rows_need_tensor(model), model.wall_weight.needs_fill)
@@ -258,7 +258,7 @@ def _rows_correction(model: SPHALE, b: Array, geom, w: Array) -> Array | None:
     else:
         sw = geom.s * jnp.where(geom.mask, model.kernel.w(geom.r, model.h), 0.0)
     wall_m = jnp.stack([jnp.stack([slot_sum(sw * geom.n[a] * geom.n[e]) for e in range(d)], -1) for a in range(d)], -2)
-    return model.correction.matrix(b, wall_m)
+    return computed_once(model.correction.matrix(b, computed_once(wall_m, geom.one)), geom.one)
 
 
 def _correction(
@@ -427,7 +427,7 @@ def stage_rates(
     u_n = normal_velocity(slots.take(state.v), geom)
     v_slot = slots.gather(v_fb)
     left = p_r[None, :] if relation.q is None else p_r[None, :] + relation.q  # jaxfsi/fluid/wall_state.py
-    p_e = wall_pressure(left, z_r[None, :], u_n, v_slot)
+    u_n, p_e = computed_once((u_n, wall_pressure(left, z_r[None, :], u_n, v_slot)), geom.one)
     sw = 2.0 * w * geom.s
     div_v = sum(fields.grad_v[:, a, a] for a in range(d))
     wall_div = slots.put(slot_sum(sw * (v_slot - u_n)), n)

@@ -7,6 +7,7 @@ explicitly keeps everything element-wise.
 
 from __future__ import annotations
 
+import jax
 import jax.numpy as jnp
 from jax import Array
 
@@ -51,6 +52,29 @@ def pairwise(a: Array, op) -> Array:
         h = a.shape[0] // 2
         a = op(a[:h], a[h:])
     return a[0] if carry is None else op(a[0], carry)
+
+
+def run_time_one(x: Array) -> Array:
+    """A scalar that is exactly 1 at run time but unknown to the compiler, of ``x``'s dtype:
+    ``a / a`` with ``a = 1 + |x.flat[0]|`` (``x``: an array the program computes, such as the
+    particle positions; NaN if that entry is). No gradient flows through it. The divisor of
+    :func:`computed_once` (a constant divisor would be folded away)."""
+    a = 1.0 + jnp.abs(jnp.ravel(x)[0])
+    return jax.lax.stop_gradient(a / a)
+
+
+def computed_once(a, one):
+    """``a`` itself, bitwise (``a / one`` with ``one`` exactly 1: :func:`run_time_one`),
+    computed once and stored, not recomputed inside each of its consumers.
+
+    XLA on CPU has no multi-output loop fusion: it fuses a cheap element-wise producer into
+    every consumer, so a wall weight read by five slot sums is compiled, and evaluated, five
+    times. A division is an operation XLA does not duplicate, so it ends a fusion whose
+    stored result the consumers read. Measured on the facet relation and the stage's wall
+    terms: 15-25 % off the compile of the 2-D chunks, 5-20 % off their stepping, results
+    bitwise equal (docs/compilation.md). ``a``: an array or a pytree of arrays; ``one``: a
+    scalar (1.0, a constant, computes nothing once)."""
+    return jax.tree.map(lambda x: x / one, a)
 
 
 def slot_sum(a: Array) -> Array:

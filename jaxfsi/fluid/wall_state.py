@@ -34,7 +34,7 @@ import jax.numpy as jnp
 from jax import Array
 
 from .correction import apply, renormalisation
-from .vec import slot_sum
+from .vec import computed_once, slot_sum
 from .walls import SlotGeometry, filtered_solve
 
 #: relative eigenvalue of the wall weights' tensor below which a direction gets no support:
@@ -81,6 +81,9 @@ class HydrostaticWallState(AbstractWallState):
         cb = b if c is None else jnp.einsum("rab,rbc->rac", c, b)
         missing = grad_true - jnp.einsum("rab,rb->ra", cb, grad_true)  # (I - C B) grad~p
         sw = geom.s * w
-        wbar = [[slot_sum(sw * geom.n[a] * geom.n[e]) for e in range(d)] for a in range(d)]
-        mu = filtered_solve(wbar, [0.5 * missing[:, a] for a in range(d)], WALL_STATE_TOLERANCE)
-        return sum(mu[a][None, :] * geom.n[a] for a in range(d))
+        wbar = computed_once([[slot_sum(sw * geom.n[a] * geom.n[e]) for e in range(d)] for a in range(d)], geom.one)
+        missing = computed_once(missing, geom.one)
+        mu = computed_once(
+            filtered_solve(wbar, [0.5 * missing[:, a] for a in range(d)], WALL_STATE_TOLERANCE), geom.one
+        )
+        return computed_once(sum(mu[a][None, :] * geom.n[a] for a in range(d)), geom.one)

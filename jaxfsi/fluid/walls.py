@@ -46,7 +46,7 @@ from jax import Array
 
 from .kernel import WendlandC2
 from .state import WallFacets
-from .vec import slot_any, slot_sum
+from .vec import computed_once, slot_any, slot_sum
 
 #: relative eigenvalue below which a direction of ``M_i`` counts as absent (smooth filter)
 RANK_TOLERANCE = 1e-3
@@ -121,16 +121,20 @@ def dense_slots(n_particles: int, n_facets: int) -> FacetSlots:
 
 class SlotGeometry(eqx.Module):
     """Particle-facet geometry per slot, all (S_w, N): distance (m), facet normal components
-    (``d`` arrays), facet measure ``s`` and the slot mask (weights are zero where masked)."""
+    (``d`` arrays), facet measure ``s`` and the slot mask (weights are zero where masked);
+    ``one``, a scalar exactly 1: the divisor by which the relation's shared intermediates
+    are :func:`~jaxfsi.fluid.vec.computed_once` (a constant 1.0 computes nothing once)."""
 
     r: Array
     n: tuple[Array, ...]
     s: Array
     mask: Array
+    one: Array | float = 1.0
 
 
-def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeometry:
-    """Distances and facet data per slot (S_w, R) for particle positions ``x`` (N, d)."""
+def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots, one=1.0) -> SlotGeometry:
+    """Distances and facet data per slot (S_w, R) for particle positions ``x`` (N, d);
+    ``one``: :func:`~jaxfsi.fluid.vec.run_time_one` (the default 1.0 computes nothing once)."""
     d = x.shape[1]
     xr = slots.take(x)
     rel = [slots.gather(facets.x[:, a]) - xr[None, :, a] for a in range(d)]
@@ -138,7 +142,7 @@ def slot_geometry(x: Array, facets: WallFacets, slots: FacetSlots) -> SlotGeomet
     safe = jnp.where(sq > 0.0, sq, 1.0)
     r = jnp.where(sq > 0.0, jnp.sqrt(safe), 0.0)
     n = tuple(slots.gather(facets.n[:, a]) for a in range(d))
-    return SlotGeometry(r=r, n=n, s=slots.gather(facets.s), mask=slots.mask)
+    return SlotGeometry(r=r, n=n, s=slots.gather(facets.s), mask=slots.mask, one=jnp.asarray(one, x.dtype))
 
 
 class AbstractWallWeight(eqx.Module):
@@ -239,18 +243,18 @@ class LatticeWallWeight(AbstractWallWeight):
 
     def __call__(self, kernel, h, geom, deficit, fill=None):
         d = deficit.shape[1]
-        wk = jnp.where(geom.mask, kernel.w(geom.r, h), 0.0)  # (S_w, N)
+        wk = computed_once(jnp.where(geom.mask, kernel.w(geom.r, h), 0.0), geom.one)  # (S_w, N)
         sw = geom.s * wk
-        m = [[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)]
-        lam = filtered_solve(m, [-deficit[:, a] for a in range(d)])  # deficit at the wall rows
+        m = computed_once([[slot_sum(sw * geom.n[a] * geom.n[b]) for b in range(d)] for a in range(d)], geom.one)
+        lam = computed_once(filtered_solve(m, [-deficit[:, a] for a in range(d)]), geom.one)  # deficit at the wall rows
         ln = sum(lam[a][None, :] * geom.n[a] for a in range(d))
         ratio = jnp.clip(ln, 0.0, self.max_ratio)
         if not self.needs_fill:
-            return wk * ratio
+            return computed_once(wk * ratio, geom.one)
         if fill is None:
             raise ValueError("a LatticeWallWeight with sparse_fill > 0 needs the wall rows' neighbour fill")
         phi = self.sparse_share(fill)[None, :]
-        return wk * (ratio + phi * (1.0 - ratio))
+        return computed_once(wk * (ratio + phi * (1.0 - ratio)), geom.one)
 
     def sparse_share(self, fill: Array) -> Array:
         """``phi_i = max(0, 1 - nu_i / nu_e)`` (R,) for the neighbours' fill ``nu_i`` (R,)."""
