@@ -396,6 +396,7 @@ def _slope_fix(model: SPHALE, state: FluidState, nbr: Neighbours, fields: Partic
     a = wall_presence(model, relation.geom)[:, None, None]
     eye = jnp.eye(b.shape[-1], dtype=b.dtype)
     c_rows = eye + a * (slope.matrix(b, None) - eye)
+    c_rows = computed_once(c_rows, relation.geom.one)  # read by each of the d + 1 gradients
     return lambda v: _apply_correction(c_rows, slots, v, False)
 
 
