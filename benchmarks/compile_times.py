@@ -8,6 +8,13 @@ the end time: jaxfsi.hostloop.CHUNK_ROWS).
 
     python benchmarks/compile_times.py [--repeats 3]   # all five scenes -> benchmarks/results/compile_times.json
     python benchmarks/compile_times.py --smoke    # shock-1d, tiny, JSON to a temporary directory
+    python benchmarks/compile_times.py --against ../old   # and a cold run of another checkout per round
+
+``--against DIR``: a checkout of another version (``git worktree add ../old COMMIT``); every
+round also runs each scene cold with that version's ``jaxfsi`` (imported from DIR), right
+after the current one, and the JSON gets its cold compile and stepping beside the current
+ones and their ratio. The machine's speed drifts by up to 2x within an hour, so a before and
+after from separate runs of this script says little; interleaved, it does.
 """
 
 from __future__ import annotations
@@ -129,14 +136,24 @@ def child(name: str, sets: dict, ops: bool) -> dict:
     return res
 
 
-def measure(name: str, sets: dict, cache: Path, ops: bool) -> dict:
+def measure(name: str, sets: dict, cache: Path, ops: bool, against: Path | None = None) -> dict:
+    """One fresh process of ``child`` with the persistent cache at ``cache`` (or ``"off"``);
+    ``against``: import ``jaxfsi`` from that checkout instead of this one."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
     env["JAXFSI_CACHE_DIR"] = str(cache)
+    if against is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(against), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     cmd = [sys.executable, __file__, "--child", name, "--sets", json.dumps(sets)] + (["--ops"] if ops else [])
     p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=3600)
     if p.returncode != 0:
         raise RuntimeError(f"{name}: {p.stderr[-2000:]}")
     return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def _commit(tree: Path) -> str | None:
+    """The commit checked out at ``tree`` (None if it is not a git checkout)."""
+    p = subprocess.run(["git", "-C", str(tree), "rev-parse", "HEAD"], capture_output=True, text=True)
+    return p.stdout.strip() or None
 
 
 def main(argv=None) -> int:
@@ -145,15 +162,19 @@ def main(argv=None) -> int:
     ap.add_argument("--scenes", nargs="*", default=None)
     ap.add_argument("--repeats", type=int, default=3, help="cold/warm pairs per scene, interleaved (medians)")
     ap.add_argument("--out", default=None, help="JSON path (default: benchmarks/results/compile_times.json)")
+    ap.add_argument("--against", type=Path, default=None, help="a checkout of another version, run cold beside")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--sets", default="{}", help=argparse.SUPPRESS)
     ap.add_argument("--ops", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.against is not None and not (args.against / "jaxfsi" / "__init__.py").is_file():
+        ap.error(f"--against must be a checkout of jaxfsi (no jaxfsi/__init__.py in {args.against})")
     if args.child:
         print(json.dumps(child(args.child, json.loads(args.sets), args.ops)))
         return 0
     if args.smoke:
         args.repeats = 1
+        args.against = args.against or HERE.parent  # the baseline's path, run against this checkout
     table = SMOKE if args.smoke else {k: v for k, v in SHORT.items() if not args.scenes or k in args.scenes}
     out = Path(args.out) if args.out else None
     if out is None:
@@ -161,6 +182,7 @@ def main(argv=None) -> int:
     # rounds interleaved across the scenes (round r runs every scene once, cold then warm),
     # so that a machine whose speed drifts slows every scene alike; medians over the rounds
     runs: dict[str, list[tuple[dict, dict]]] = {name: [] for name in table}
+    base: dict[str, list[dict]] = {name: [] for name in table}
     for r in range(args.repeats):
         for name, sets in table.items():
             with tempfile.TemporaryDirectory(prefix="jaxfsi-xla-") as cache:
@@ -168,7 +190,11 @@ def main(argv=None) -> int:
                 warm = measure(name, sets, Path(cache), ops=False)
             runs[name].append((cold, warm))
             c, w = cold["compile_time_s"], warm["compile_time_s"]
-            print(f"round {r + 1}: {name:24s} cold {c:6.1f} s  warm {w:5.2f} s", flush=True)
+            line = f"round {r + 1}: {name:24s} cold {c:6.1f} s  warm {w:5.2f} s"
+            if args.against is not None:
+                base[name].append(measure(name, sets, Path("off"), ops=False, against=args.against))
+                line += f"  against: cold {base[name][-1]['compile_time_s']:6.1f} s"
+            print(line, flush=True)
     rows = {}
     for name, sets in table.items():
         pairs = runs[name]
@@ -200,6 +226,17 @@ def main(argv=None) -> int:
             "warm_target_met": warm_s <= 2.0,
             "cold_miss": what_is_left(name, cold["compile_by_function_s"], cold_s, target),
         }
+        if args.against is not None:
+            b_cold = statistics.median(b["compile_time_s"] for b in base[name])
+            b_step = statistics.median(b["time_per_step_s"] for b in base[name])
+            rows[name]["against"] = {
+                "cold_compile_s": b_cold,
+                "cold_runs_s": [b["compile_time_s"] for b in base[name]],
+                "time_per_step_s": b_step,
+                "backend_compiles": base[name][0]["backend_compiles"],
+                "cold_ratio": cold_s / b_cold,
+                "step_ratio": rows[name]["time_per_step_s"]["cold_process"] / b_step,
+            }
         print(
             f"{name:24s} cold {cold_s:6.1f} s (runs {min(colds):.1f}-{max(colds):.1f})  warm {warm_s:5.2f} s"
             f" ({warm['compile_cache']})  hlo ops {rows[name]['hlo_ops_step_chunk']:6d}"
@@ -217,6 +254,8 @@ def main(argv=None) -> int:
         "date": time.strftime("%Y-%m-%d"),
         "scenes": rows,
     }
+    if args.against is not None:
+        doc["against"] = {"checkout": str(args.against.resolve()), "commit": _commit(args.against)}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(doc, indent=2))
     print(f"wrote {out}")

@@ -90,7 +90,10 @@ EXPECTED = {
         "partition_2d.json",
         ["cases/*/ms_per_step/*", "cases/*/compile_s/*", "cases/*/slowdown", "cases/*/max_relative_difference/*"],
     ),
-    "compile_times.py": ("compile_times.json", ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s"]),
+    "compile_times.py": (
+        "compile_times.json",
+        ["scenes/*/cold_compile_s", "scenes/*/warm_compile_s", "scenes/*/against/cold_ratio"],
+    ),
     "compiler_options.py": (
         "compiler_options.json",
         ["cases/*/*/compile_median_s", "cases/*/*/call_median_s", "cases/*/*/compile_ratio", "cases/*/*/call_ratio"],
