@@ -2,7 +2,9 @@
 
 XLA on CPU turns a reduction over a trailing axis of length 1 or 2 inside a fusion into a
 slow loop (measured: 10x the cost of the whole pair pass in 1-D); summing the components
-explicitly keeps everything element-wise.
+explicitly keeps everything element-wise. The short slot axis is summed the same way
+(:func:`slot_sum`), and :func:`computed_once` keeps XLA from recomputing a shared
+intermediate in each of its consumers.
 """
 
 from __future__ import annotations
@@ -71,9 +73,11 @@ def computed_once(a, one):
     every consumer, so a wall weight read by five slot sums is compiled, and evaluated, five
     times. A division is an operation XLA does not duplicate, so it ends a fusion whose
     stored result the consumers read. Measured on the facet relation and the stage's wall
-    terms: 15-25 % off the compile of the 2-D chunks, 5-20 % off their stepping, results
-    bitwise equal (docs/compilation.md). ``a``: an array or a pytree of arrays; ``one``: a
-    scalar (1.0, a constant, computes nothing once)."""
+    terms: 12-23 % off the compile of the 2-D chunks and of the plate's differentiated run,
+    5-25 % off their stepping, results bitwise equal (docs/compilation.md).
+
+    ``a``: an array or a pytree of arrays; ``one``: a scalar (1.0, a constant, computes
+    nothing once)."""
     return jax.tree.map(lambda x: x / one, a)
 
 
