@@ -136,7 +136,7 @@ def child(name: str, sets: dict, ops: bool) -> dict:
     return res
 
 
-def measure(name: str, sets: dict, cache: Path, ops: bool, against: Path | None = None) -> dict:
+def measure(name: str, sets: dict, cache: Path | str, ops: bool, against: Path | None = None) -> dict:
     """One fresh process of ``child`` with the persistent cache at ``cache`` (or ``"off"``);
     ``against``: import ``jaxfsi`` from that checkout instead of this one."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
@@ -192,7 +192,7 @@ def main(argv=None) -> int:
             c, w = cold["compile_time_s"], warm["compile_time_s"]
             line = f"round {r + 1}: {name:24s} cold {c:6.1f} s  warm {w:5.2f} s"
             if args.against is not None:
-                base[name].append(measure(name, sets, Path("off"), ops=False, against=args.against))
+                base[name].append(measure(name, sets, "off", ops=False, against=args.against))
                 line += f"  against: cold {base[name][-1]['compile_time_s']:6.1f} s"
             print(line, flush=True)
     rows = {}

@@ -34,6 +34,7 @@ import numpy as np  # noqa: E402
 from _common import add_options, results_dir, write  # noqa: E402
 
 from jaxfsi import simulate as sim  # noqa: E402
+from jaxfsi.profiling import fusion_instructions  # noqa: E402
 from jaxfsi.runner import run_scene  # noqa: E402
 from jaxfsi.scenes.params import unflatten  # noqa: E402
 from jaxfsi.scenes.registry import get  # noqa: E402
@@ -95,35 +96,46 @@ def plate_jvp_program():
 def compare(lowered, args, options: dict, repeats: int, calls: int) -> dict:
     """Compile ``lowered`` with every option (module doc); per option the compile times (s),
     the median step call (s) and whether the outputs equal the default options' bitwise."""
-    compile_s = {o: [] for o in options}
+    return compare_programs({o: (lowered, args, opts) for o, opts in options.items()}, repeats, calls)
+
+
+def compare_programs(variants: dict, repeats: int, calls: int) -> dict:
+    """Per variant ``name -> (lowered, args, options)``: ``repeats`` compiles, the variants
+    alternating (the order reversed every round), then ``calls`` alternating calls. Per
+    variant: the compile times (s), the median call (s), their ratios to the first variant's,
+    whether the outputs equal the first variant's bitwise, and the compiled program's fusion
+    instructions (:func:`jaxfsi.profiling.fusion_instructions`)."""
+    compile_s = {v: [] for v in variants}
     programs = {}
     for r in range(repeats):
-        order = list(options) if r % 2 == 0 else list(options)[::-1]
-        for o in order:
+        order = list(variants) if r % 2 == 0 else list(variants)[::-1]
+        for v in order:
+            lowered, _, options = variants[v]
             # an option that changes nothing in the code, different per round: a new compile,
             # not the in-memory executable of the round before
-            opts = {**options[o], "xla_dump_max_hlo_modules": -2 - r}
+            opts = {**options, "xla_dump_max_hlo_modules": -2 - r}
             t = time.perf_counter()
-            programs[o] = lowered.compile(opts)
-            compile_s[o].append(time.perf_counter() - t)
-    outputs = {o: [np.asarray(a) for a in jax.tree.leaves(c(*args))] for o, c in programs.items()}
-    call_s = {o: [] for o in options}
+            programs[v] = lowered.compile(opts)
+            compile_s[v].append(time.perf_counter() - t)
+    outputs = {v: [np.asarray(a) for a in jax.tree.leaves(c(*variants[v][1]))] for v, c in programs.items()}
+    call_s = {v: [] for v in variants}
     for _ in range(calls):
-        for o, c in programs.items():
+        for v, c in programs.items():
             t = time.perf_counter()
-            jax.block_until_ready(c(*args))
-            call_s[o].append(time.perf_counter() - t)
-    ref = outputs["default"]
+            jax.block_until_ready(c(*variants[v][1]))
+            call_s[v].append(time.perf_counter() - t)
+    first = next(iter(variants))
     rows = {}
-    for o in options:
-        same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(ref, outputs[o], strict=True))
-        rows[o] = {
-            "compile_s": compile_s[o],
-            "compile_median_s": statistics.median(compile_s[o]),
-            "call_median_s": statistics.median(call_s[o]),
+    for v in variants:
+        same = all(np.array_equal(a, b, equal_nan=True) for a, b in zip(outputs[first], outputs[v], strict=True))
+        rows[v] = {
+            "compile_s": compile_s[v],
+            "compile_median_s": statistics.median(compile_s[v]),
+            "call_median_s": statistics.median(call_s[v]),
             "bitwise": same,
+            "fusion_instructions": fusion_instructions(programs[v].as_text()),
         }
-    base = rows["default"]
+    base = rows[first]
     for row in rows.values():
         row["compile_ratio"] = row["compile_median_s"] / base["compile_median_s"]
         row["call_ratio"] = row["call_median_s"] / base["call_median_s"]

@@ -52,6 +52,20 @@ _INSTRUCTION = re.compile(r"^\s*(?:ROOT )?%([\w.\-]+) = .*? ([\w\-]+)\(.*?op_nam
 _CONTAINERS = ("while", "conditional", "call")
 
 
+def fusion_instructions(hlo_text: str) -> int:
+    """Instructions inside the fusions of a compiled program's HLO text
+    (``compiled.as_text()``): the code XLA emits and compiles kernel by kernel."""
+    sizes: dict[str, int] = {}
+    current = None
+    for line in hlo_text.splitlines():
+        if line and not line.startswith(" ") and line.endswith("{"):
+            current = line.split()[0].lstrip("%")
+            sizes[current] = 0
+        elif current is not None and line.strip() not in ("", "}"):
+            sizes[current] += 1
+    return sum(sizes.get(c, 0) for c in re.findall(r"= \S+ fusion\(.*?calls=%?([\w.\-]+)", hlo_text))
+
+
 def instruction_parts(hlo_text: str) -> dict[str, str]:
     """Instruction name -> part, for the leaf instructions of a compiled program's HLO text
     (``compiled.as_text()``); loops and conditionals are left out (their time is their body's)."""

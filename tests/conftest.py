@@ -54,6 +54,7 @@ GROUP_SECONDS = {
     "test_notebooks.py[03_identify_1d.ipynb]": 13,
     "test_benchmarks_smoke.py[compile_times.py]": 12,
     "test_benchmarks_smoke.py[compiler_options.py]": 11,  # measured alone (10.7 s)
+    "test_benchmarks_smoke.py[computed_once.py]": 15,  # measured alone with compiler_options (30.6 s)
     "test_benchmarks_smoke.py[coupled_profile.py]": 12,
     "test_identify.py": 12,
     "test_notebooks.py[06_sweep.ipynb]": 12,

@@ -98,6 +98,10 @@ EXPECTED = {
         "compiler_options.json",
         ["cases/*/*/compile_median_s", "cases/*/*/call_median_s", "cases/*/*/compile_ratio", "cases/*/*/call_ratio"],
     ),
+    "computed_once.py": (
+        "computed_once.json",
+        ["cases/*/*/compile_median_s", "cases/*/*/call_median_s", "cases/*/*/fusion_instructions"],
+    ),
     "coupled_profile.py": (
         "coupled_profile.json",
         ["cases/*/macro_step_s", "cases/*/in_chunk/step_s", "cases/*/in_chunk/parts/*/kernel_s"],

@@ -2,7 +2,6 @@
 corners) and exact momentum exchange with the walls (the long runs: test_fluid_2d_runs.py)."""
 
 import dataclasses
-import re
 
 import jax
 import jax.numpy as jnp
@@ -15,6 +14,7 @@ from jaxfsi.fluid import correction as fc
 from jaxfsi.fluid import rates as fr
 from jaxfsi.fluid.cells import make_grid
 from jaxfsi.fluid.geometry import hydrostatic_state, lattice_block, polyline_facets, rectangle_outline
+from jaxfsi.profiling import fusion_instructions
 
 
 def lattice_sums(h_over_dx):
@@ -120,20 +120,6 @@ def test_momentum_exchange_with_walls_is_exact_2d():
         s = new
 
 
-def _fusion_instructions(compiled) -> int:
-    """Instructions inside the fusions of a compiled program (what XLA compiles per kernel)."""
-    text = compiled.as_text()
-    sizes, current = {}, None
-    for line in text.splitlines():
-        if line and not line.startswith(" ") and line.endswith("{"):
-            current = line.split()[0].lstrip("%")
-            sizes[current] = 0
-        elif current and line.strip() not in ("", "}"):
-            sizes[current] += 1
-    called = re.findall(r"= \S+ fusion\(.*?calls=%?([\w.\-]+)", text)
-    return sum(sizes.get(c, 0) for c in called)
-
-
 def test_shared_wall_terms_are_computed_once_and_change_no_number(monkeypatch):
     """The facet relation and the stage's wall terms store their shared intermediates (wall
     weights, slot sums, solves, wall pressures) by dividing them by a one that XLA cannot fold
@@ -152,7 +138,7 @@ def test_shared_wall_terms_are_computed_once_and_change_no_number(monkeypatch):
         fn = jax.jit(lambda s: boundary.stage_rates(model, lists.pairs, walls, s, lists.facets))
         exe = fn.lower(state).compile()
         rates, _, p_k = exe(state)
-        return _fusion_instructions(exe), jax.tree.leaves((rates, p_k))
+        return fusion_instructions(exe.as_text()), jax.tree.leaves((rates, p_k))
 
     size_once, out_once = compiled()
     monkeypatch.setattr(fr, "run_time_one", lambda x: jnp.ones((), x.dtype))  # folded away

@@ -73,8 +73,9 @@ def computed_once(a, one):
     every consumer, so a wall weight read by five slot sums is compiled, and evaluated, five
     times. A division is an operation XLA does not duplicate, so it ends a fusion whose
     stored result the consumers read. Measured on the facet relation and the stage's wall
-    terms: 12-23 % off the compile of the 2-D chunks and of the plate's differentiated run,
-    5-25 % off their stepping, results bitwise equal (docs/compilation.md).
+    terms (``benchmarks/computed_once.py``): the plate's and the dam break's chunks and the
+    plate's differentiated run compile in 0.83-0.85 of the time and step in 0.72-0.97 of it,
+    results bitwise equal (docs/compilation.md).
 
     ``a``: an array or a pytree of arrays; ``one``: a scalar (1.0, a constant, computes
     nothing once)."""
